@@ -1,0 +1,56 @@
+# biped: every target bootstraps itself on a fresh machine.
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+# Debian bookworm packages: ROS 1 (for the live node and its tests), urdfdom's check_urdf, ffmpeg for videos,
+# Mesa EGL for offscreen rendering.
+DEB_PACKAGES := python3-rospy python3-rosmaster python3-roslaunch python3-dynamic-reconfigure \
+	python3-sensor-msgs python3-trajectory-msgs python3-tf2-msgs python3-std-msgs python3-geometry-msgs \
+	ros-robot-state-publisher liburdfdom-tools ffmpeg libegl1 libegl-mesa0 libgl1-mesa-dri
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+export MUJOCO_GL ?= egl
+DEMO_OUT ?= runs/demo
+
+.PHONY: install debs demo test lint typecheck pytest bench clean
+
+install: $(STAMP)
+
+debs:
+	@missing=""; for p in $(DEB_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+		echo "installing Debian packages:$$missing"; \
+		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+
+$(STAMP): pyproject.toml | debs
+	@$(MAKE) --no-print-directory debs
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[dev]'
+	# Debian's ROS 1 is built for the system Python 3.11: append its dist-packages *after* the venv's own
+	# site-packages, so `import rospy` works and the venv's pinned numpy/yaml still win.
+	echo /usr/lib/python3/dist-packages > $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/zz_debian_ros.pth
+	touch $(STAMP)
+
+demo: install
+	$(BIN)/biped model info
+	$(BIN)/biped model export --urdf $(DEMO_OUT)/biped.urdf --mjcf $(DEMO_OUT)/biped.xml
+
+lint: install
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
+
+typecheck: install
+	$(BIN)/mypy
+
+pytest: install
+	$(BIN)/pytest
+
+test: lint typecheck pytest
+
+bench: install
+	$(BIN)/python benchmarks/bench_env.py
+
+clean:
+	rm -rf $(VENV) runs build *.egg-info src/*.egg-info .mypy_cache .ruff_cache .pytest_cache

@@ -1,0 +1,6 @@
+"""biped: a 6-DoF planar biped from DH parameters to walking, learning and ROS."""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+__all__ = ["__version__"]

@@ -1,0 +1,44 @@
+"""Arguments shared by several commands."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from biped.robot.config import DEFAULT_ROBOT_FILE, RobotConfig, load_robot
+
+
+def add_robot_arg(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--robot",
+        type=Path,
+        default=DEFAULT_ROBOT_FILE,
+        metavar="FILE",
+        help="robot description YAML (default: configs/robot.yaml)",
+    )
+
+
+def robot_from(args: argparse.Namespace) -> RobotConfig:
+    return load_robot(args.robot)
+
+
+def bounded_float(name: str, lo: float | None = None, hi: float | None = None, lo_open: bool = True) -> type[float]:
+    """An argparse ``type=`` that accepts a finite float in a range and names the flag in its error."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number (got {text!r})") from None
+        rng = f"{'(' if lo_open else '['}{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
+        if (
+            not math.isfinite(value)
+            or (lo is not None and (value <= lo if lo_open else value < lo))
+            or (hi is not None and value > hi)
+        ):
+            raise argparse.ArgumentTypeError(f"{name} must be in {rng} (got {text})")
+        return value
+
+    parse.__name__ = name
+    return parse  # type: ignore[return-value]

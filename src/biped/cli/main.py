@@ -1,0 +1,54 @@
+"""The ``biped`` command: a thin layer that parses arguments, calls the library and prints.
+
+Each command group lives in its own module under ``biped.cli`` with a ``register(subparsers)`` function; errors
+caused by the user (:class:`biped.errors.BipedError`) print one line and exit with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+from typing import NoReturn
+
+from biped.errors import BipedError
+
+#: Command-group modules, in help order.
+COMMAND_MODULES: tuple[str, ...] = ("model",)
+
+Handler = Callable[[argparse.Namespace], int | None]
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse that reports a usage error in a single line (exit code 2) instead of usage + message."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(prog="biped", description=__doc__.splitlines()[0] if __doc__ else None)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+    for module in COMMAND_MODULES:
+        importlib.import_module(f"biped.cli.{module}").register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> NoReturn:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    handler: Handler = args.handler
+    try:
+        code = handler(args) or 0
+    except BipedError as err:
+        print(f"biped: error: {err}", file=sys.stderr)
+        code = 2
+    except KeyboardInterrupt:
+        print("biped: interrupted", file=sys.stderr)
+        code = 130
+    sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,64 @@
+"""Loading typed YAML configs with errors that name the field and the allowed range in one line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+from biped.errors import ConfigError
+
+M = TypeVar("M", bound=BaseModel)
+
+
+class StrictModel(BaseModel):
+    """Base for every config: unknown fields are errors, NaN and inf are rejected everywhere."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
+
+
+def format_validation_error(err: ValidationError, source: str) -> str:
+    """One line: ``source: field.path = value: reason`` for the first error (and a count of the rest)."""
+    first = err.errors()[0]
+    loc = ".".join(str(p) for p in first["loc"]) or "<root>"
+    msg = str(first["msg"]).removeprefix("Value error, ")
+    if first["type"] == "missing":
+        text = f"{source}: {loc}: required field is missing"
+    elif first["type"] == "extra_forbidden":
+        text = f"{source}: {loc}: unknown field"
+    else:
+        text = f"{source}: {loc} = {first.get('input')!r}: {msg}"
+    if err.error_count() > 1:
+        text += f" (and {err.error_count() - 1} more)"
+    return text
+
+
+def validate(model: type[M], data: Any, source: str) -> M:
+    """Validate ``data`` into ``model`` or raise :class:`ConfigError` with a one-line message."""
+    try:
+        return model.model_validate(data if data is not None else {})
+    except ValidationError as err:
+        raise ConfigError(format_validation_error(err, source)) from None
+
+
+def read_yaml(path: str | Path) -> Any:
+    """Parse a YAML file or raise :class:`ConfigError` naming the file."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{p}: no such file")
+    try:
+        return yaml.safe_load(p.read_text())
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{p}:{where} is not valid YAML") from None
+
+
+def load_yaml(model: type[M], path: str | Path) -> M:
+    """Read ``path`` and validate it into ``model``."""
+    data = read_yaml(path)
+    if data is not None and not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level")
+    return validate(model, data, str(path))

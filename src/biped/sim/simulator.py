@@ -1,0 +1,176 @@
+"""The MuJoCo simulation of the biped: named physics accessors, reset to standing, stepping, blow-up detection.
+
+Tasks (the spline walk, the RL environment, the ROS node) read the physics only through these accessors, in the
+spirit of dm_control's ``Physics`` classes: nothing outside this module indexes ``qpos`` by hand.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from biped.kinematics.dh import sole_position
+from biped.robot import names
+from biped.robot.config import RobotConfig
+from biped.robot.mjcf import Mount, build_model, joint_dof_indices, joint_qpos_indices
+
+#: A foot is in contact when its touch sensor reads more than this normal force, N.
+CONTACT_THRESHOLD_N = 1.0
+
+
+class Simulator:
+    """One robot in one MuJoCo world."""
+
+    def __init__(self, robot: RobotConfig, mount: Mount = "planar", model: mujoco.MjModel | None = None) -> None:
+        self.robot = robot
+        self.mount: Mount = mount
+        self.model = build_model(robot, mount) if model is None else model
+        self.data = mujoco.MjData(self.model)
+        self.qadr = joint_qpos_indices(self.model)
+        self.dofadr = joint_dof_indices(self.model)
+        self.waist_id = self.model.body(names.WAIST).id
+        self.floor_id = self.model.geom(names.FLOOR).id
+        self.foot_geom_ids = np.array([self.model.geom(f"{names.foot_name(s)}_geom").id for s in names.SIDES])
+        self.sole_site_ids = np.array([self.model.site(names.sole_site(s)).id for s in names.SIDES])
+        self._touch_adr = np.array([self.model.sensor(names.touch_sensor(s)).adr[0] for s in names.SIDES])
+        self._sensor = {
+            n: slice(self.model.sensor(n).adr[0], self.model.sensor(n).adr[0] + self.model.sensor(n).dim[0])
+            for n in (names.IMU_QUAT, names.IMU_GYRO, names.IMU_ACCEL, names.COM_POS, names.COM_VEL)
+        }
+        self.total_mass = float(self.model.body_subtreemass[self.waist_id])
+
+    # ------------------------------------------------------------------ time
+    @property
+    def dt(self) -> float:
+        """Physics timestep, s."""
+        return float(self.model.opt.timestep)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    # ------------------------------------------------------------------ state accessors
+    def joint_pos(self) -> NDArray[np.float64]:
+        """Actuated joint angles in :data:`names.JOINT_NAMES` order, rad."""
+        return self.data.qpos[self.qadr].copy()
+
+    def joint_vel(self) -> NDArray[np.float64]:
+        return self.data.qvel[self.dofadr].copy()
+
+    def joint_acc(self) -> NDArray[np.float64]:
+        return self.data.qacc[self.dofadr].copy()
+
+    def joint_torque(self) -> NDArray[np.float64]:
+        """Torque applied by each actuator in the last step, N·m."""
+        return self.data.actuator_force.copy()
+
+    def waist_pos(self) -> NDArray[np.float64]:
+        """Waist origin (hip axis midpoint) in the world, m."""
+        return self.data.xpos[self.waist_id].copy()
+
+    def waist_quat(self) -> NDArray[np.float64]:
+        """Waist orientation quaternion (w, x, y, z)."""
+        return self.data.xquat[self.waist_id].copy()
+
+    def waist_rpy(self) -> NDArray[np.float64]:
+        """Waist roll, pitch, yaw (ZYX Euler), rad; + pitch = nose down (rotation about +y)."""
+        w, x, y, z = self.waist_quat()
+        roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+        pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+        yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        return np.array([roll, pitch, yaw])
+
+    def waist_linvel(self) -> NDArray[np.float64]:
+        """Waist origin velocity in the world frame, m/s."""
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, self.waist_id, vel, 0)
+        return vel[3:].copy()
+
+    def waist_angvel(self) -> NDArray[np.float64]:
+        """Waist angular velocity in the world frame, rad/s."""
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, self.waist_id, vel, 0)
+        return vel[:3].copy()
+
+    def imu(self) -> dict[str, NDArray[np.float64]]:
+        """Waist IMU: orientation quaternion, gyro (rad/s) and accelerometer (m/s²), sensor frame."""
+        s = self.data.sensordata
+        return {
+            "quat": s[self._sensor[names.IMU_QUAT]].copy(),
+            "gyro": s[self._sensor[names.IMU_GYRO]].copy(),
+            "accel": s[self._sensor[names.IMU_ACCEL]].copy(),
+        }
+
+    def com_pos(self) -> NDArray[np.float64]:
+        """Whole-robot centre of mass in the world, m."""
+        return self.data.sensordata[self._sensor[names.COM_POS]].copy()
+
+    def com_vel(self) -> NDArray[np.float64]:
+        return self.data.sensordata[self._sensor[names.COM_VEL]].copy()
+
+    def foot_forces(self) -> NDArray[np.float64]:
+        """Normal contact force under each foot (left, right), N."""
+        return self.data.sensordata[self._touch_adr].copy()
+
+    def foot_contacts(self) -> NDArray[np.bool_]:
+        """Whether each foot (left, right) touches the ground."""
+        return self.foot_forces() > CONTACT_THRESHOLD_N
+
+    def sole_positions(self) -> NDArray[np.float64]:
+        """World position of each sole point (left, right), shape (2, 3), m."""
+        return self.data.site_xpos[self.sole_site_ids].copy()
+
+    def non_foot_ground_contact(self) -> bool:
+        """True when any robot geom other than a foot touches the floor (a fall)."""
+        for i in range(self.data.ncon):
+            c = self.data.contact[i]
+            pair = (c.geom1, c.geom2)
+            if self.floor_id in pair:
+                other = pair[1] if pair[0] == self.floor_id else pair[0]
+                if other not in self.foot_geom_ids:
+                    return True
+        return False
+
+    def is_finite(self) -> bool:
+        """False once the physics has blown up (NaN or inf in the state)."""
+        d = self.data
+        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all() and np.isfinite(d.qacc).all())
+
+    # ------------------------------------------------------------------ modification
+    @property
+    def friction(self) -> float:
+        return float(self.model.geom_friction[self.floor_id, 0])
+
+    def set_friction(self, mu: float) -> None:
+        """Sliding friction of the floor (which decides every foot contact: the floor has contact priority)."""
+        if not (np.isfinite(mu) and mu > 0):
+            raise ValueError(f"friction must be a finite number > 0 (got {mu})")
+        self.model.geom_friction[self.floor_id, 0] = mu
+
+    def reset(self, q_joints: ArrayLike | None = None, x: float = 0.0, pitch: float = 0.0) -> None:
+        """Zero velocities and time, set joint angles, and lower the waist until the lowest sole point touches the
+        floor (the feet start flat when ``sum(q_leg) == pitch`` for both legs)."""
+        mujoco.mj_resetData(self.model, self.data)
+        q = np.zeros(names.N_JOINTS) if q_joints is None else np.asarray(q_joints, dtype=float)
+        self.data.qpos[self.qadr] = q
+        # Height from DH FK: the sole point is ankle_height below the ankle, so the foot plate touches at z = 0.
+        soles = [sole_position(self.robot, s, q[3 * i : 3 * i + 3]) for i, s in enumerate(names.SIDES)]
+        c, s_ = np.cos(pitch), np.sin(pitch)
+        R = np.array([[c, 0, s_], [0, 1, 0], [-s_, 0, c]])
+        height = -min(float((R @ p)[2]) for p in soles)
+        if self.mount == "planar":
+            # slides measure displacement from the body's rest height (the straight-leg height)
+            self.data.qpos[0] = x
+            self.data.qpos[1] = height - self.robot.leg_length
+            self.data.qpos[2] = pitch
+        else:
+            self.data.qpos[:3] = [x, 0.0, height]
+            self.data.qpos[3:7] = [np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0]
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, torque: ArrayLike, n: int = 1) -> None:
+        """Apply joint torques (clipped to the actuator limits by MuJoCo) for ``n`` physics steps."""
+        self.data.ctrl[:] = torque
+        for _ in range(n):
+            mujoco.mj_step(self.model, self.data)

@@ -1,0 +1,91 @@
+"""A recorded run: what metrics, figures, videos and ROS bags are computed from.
+
+The spline walk, the RL evaluation and the ROS node all produce a :class:`Trajectory`; nothing downstream touches
+the simulator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from biped.io import atomic_write_bytes
+from biped.sim.simulator import CONTACT_THRESHOLD_N, Simulator
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Samples of one run, all in SI units, world frame unless noted; joint arrays in ``JOINT_NAMES`` order."""
+
+    t: NDArray[np.float64]  # (N,) s, simulation time
+    q: NDArray[np.float64]  # (N, 6) rad, joint angles
+    qd: NDArray[np.float64]  # (N, 6) rad/s
+    q_ref: NDArray[np.float64]  # (N, 6) rad, the reference the controller tracked
+    qd_ref: NDArray[np.float64]  # (N, 6) rad/s
+    torque: NDArray[np.float64]  # (N, 6) N·m, applied actuator torque
+    waist_pos: NDArray[np.float64]  # (N, 3) m
+    waist_quat: NDArray[np.float64]  # (N, 4) (w, x, y, z)
+    com: NDArray[np.float64]  # (N, 3) m, whole-robot centre of mass
+    com_vel: NDArray[np.float64]  # (N, 3) m/s
+    foot_force: NDArray[np.float64]  # (N, 2) N, normal force under (left, right) foot
+    contact: NDArray[np.bool_]  # (N, 2) foot touches the ground
+    sole_pos: NDArray[np.float64]  # (N, 2, 3) m, sole points (left, right)
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    @property
+    def dt(self) -> float:
+        """Sample interval, s."""
+        return float(self.t[1] - self.t[0]) if len(self) > 1 else 0.0
+
+    def slice(self, start: int, stop: int | None = None) -> Trajectory:
+        return Trajectory(**{f.name: getattr(self, f.name)[start:stop] for f in fields(self)})
+
+    def save(self, path: str | Path) -> Path:
+        """Write as a compressed ``.npz`` (atomically)."""
+        import io
+
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **{f.name: getattr(self, f.name) for f in fields(self)})
+        return atomic_write_bytes(path, buf.getvalue())
+
+    @classmethod
+    def load(cls, path: str | Path) -> Trajectory:
+        with np.load(path) as z:
+            return cls(**{f.name: z[f.name] for f in fields(cls)})
+
+
+class TrajectoryRecorder:
+    """Appends one sample per call to :meth:`record`; :meth:`finish` stacks them into a :class:`Trajectory`."""
+
+    def __init__(self) -> None:
+        self._rows: dict[str, list[NDArray[np.float64]]] = {f.name: [] for f in fields(Trajectory)}
+
+    def __len__(self) -> int:
+        return len(self._rows["t"])
+
+    def record(self, sim: Simulator, q_ref: ArrayLike, qd_ref: ArrayLike) -> None:
+        r = self._rows
+        r["t"].append(np.asarray(sim.time))
+        r["q"].append(sim.joint_pos())
+        r["qd"].append(sim.joint_vel())
+        r["q_ref"].append(np.array(q_ref, dtype=float))
+        r["qd_ref"].append(np.array(qd_ref, dtype=float))
+        r["torque"].append(sim.joint_torque())
+        r["waist_pos"].append(sim.waist_pos())
+        r["waist_quat"].append(sim.waist_quat())
+        r["com"].append(sim.com_pos())
+        r["com_vel"].append(sim.com_vel())
+        forces = sim.foot_forces()
+        r["foot_force"].append(forces)
+        r["contact"].append(forces > CONTACT_THRESHOLD_N)
+        r["sole_pos"].append(sim.sole_positions())
+
+    def finish(self) -> Trajectory:
+        if not self:
+            raise ValueError("no samples recorded")
+        return Trajectory(**{k: np.stack(v) for k, v in self._rows.items()})  # type: ignore[arg-type]
