@@ -7,6 +7,7 @@ the simulator.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -63,7 +64,7 @@ class TrajectoryRecorder:
     """Appends one sample per call to :meth:`record`; :meth:`finish` stacks them into a :class:`Trajectory`."""
 
     def __init__(self) -> None:
-        self._rows: dict[str, list[NDArray[np.float64]]] = {f.name: [] for f in fields(Trajectory)}
+        self._rows: dict[str, list[NDArray[Any]]] = {f.name: [] for f in fields(Trajectory)}
 
     def __len__(self) -> int:
         return len(self._rows["t"])
