@@ -89,4 +89,4 @@ class TrajectoryRecorder:
     def finish(self) -> Trajectory:
         if not self:
             raise ValueError("no samples recorded")
-        return Trajectory(**{k: np.stack(v) for k, v in self._rows.items()})  # type: ignore[arg-type]
+        return Trajectory(**{k: np.stack(v) for k, v in self._rows.items()})
