@@ -176,5 +176,5 @@ def test_cli_model_commands(tmp_path: Path) -> None:
     )
     assert mujoco.MjModel.from_xml_path(str(tmp_path / "a.xml")).nq == 13
     check = subprocess.run([*run, "check", "--out", str(tmp_path)], capture_output=True, text=True, check=True)
-    assert "longest stride" in check.stdout
+    assert "symmetric sweep under the hip 0.370 m" in check.stdout
     assert (tmp_path / "workspace.png").stat().st_size > 10_000

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from biped.cli.common import add_robot_arg, robot_from
+from biped.errors import BipedError
 from biped.io import atomic_write_text
 
 
@@ -41,8 +42,7 @@ def _export(args: argparse.Namespace) -> int:
     from biped.robot.urdf import to_urdf
 
     if args.urdf is None and args.mjcf is None:
-        print("biped: error: nothing to export: give --urdf PATH and/or --mjcf PATH")
-        return 2
+        raise BipedError("nothing to export: give --urdf PATH and/or --mjcf PATH")
     robot = robot_from(args)
     if args.urdf is not None:
         print(f"wrote {atomic_write_text(args.urdf, to_urdf(robot))}")
@@ -65,6 +65,6 @@ def _check(args: argparse.Namespace) -> None:
         lo, hi = ws.max_step_at_height(z)
         print(
             f"  hip height {-z:.3f} m ({frac:.0%} of leg): sole x from {lo:+.3f} to {hi:+.3f} m "
-            f"(longest stride {2 * min(-lo, hi):.3f} m)"
+            f"(symmetric sweep under the hip {2 * min(-lo, hi):.3f} m)"
         )
     print(f"wrote {plot_workspace(robot, ws, args.out / 'workspace.png')}")

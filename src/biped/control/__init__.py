@@ -1,1 +1,1 @@
-"""control."""
+"""Joint-level controllers: per-joint PID and optional feed-forward."""

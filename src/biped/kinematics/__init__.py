@@ -1,1 +1,1 @@
-"""kinematics."""
+"""Denavit-Hartenberg forward kinematics, planar leg IK and the foot workspace."""

@@ -1,1 +1,1 @@
-"""sim."""
+"""The MuJoCo simulation: physics accessors, recorded trajectories, rendering."""
