@@ -15,6 +15,12 @@ from biped.robot import names
 from biped.robot.config import RobotConfig
 from biped.robot.mjcf import Mount, build_model, joint_dof_indices, joint_qpos_indices
 
+_BLOW_UP_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
 #: A foot is in contact when its touch sensor reads more than this normal force, N.
 CONTACT_THRESHOLD_N = 1.0
 
@@ -133,8 +139,14 @@ class Simulator:
         return False
 
     def is_finite(self) -> bool:
-        """False once the physics has blown up (NaN or inf in the state)."""
+        """False once the physics has blown up since the last :meth:`reset`.
+
+        MuJoCo itself catches NaN, inf or huge values in qpos/qvel/qacc and silently resets the state to the model's
+        defaults, raising a warning counter; so a finite state alone proves nothing: the counters are checked too.
+        """
         d = self.data
+        if any(d.warning[w].number > 0 for w in _BLOW_UP_WARNINGS):
+            return False
         return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all() and np.isfinite(d.qacc).all())
 
     # ------------------------------------------------------------------ modification
