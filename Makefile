@@ -7,6 +7,7 @@ STAMP := $(VENV)/.installed
 # Mesa EGL for offscreen rendering.
 DEB_PACKAGES := python3-rospy python3-rosmaster python3-roslaunch python3-dynamic-reconfigure \
 	python3-sensor-msgs python3-trajectory-msgs python3-tf2-msgs python3-std-msgs python3-geometry-msgs \
+	python3-rosbag python3-rostopic python3-rosnode \
 	ros-robot-state-publisher liburdfdom-tools ffmpeg libegl1 libegl-mesa0 libgl1-mesa-dri
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 export MUJOCO_GL ?= egl

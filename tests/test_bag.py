@@ -1,0 +1,265 @@
+"""ROS bags of a run, read back with rosbags (and with ROS 1's own rosbag where it is installed)."""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.interfaces import QosDurability
+
+from biped.control.pid import PIDController, load_gains
+from biped.kinematics.dh import sole_position
+from biped.robot import names
+from biped.robot.config import RobotConfig
+from biped.robot.urdf import to_urdf
+from biped.ros.bag import (
+    LATCHED_TOPICS,
+    TOPIC_COM,
+    TOPIC_FOOT_CONTACTS,
+    TOPIC_JOINT_REFERENCES,
+    TOPIC_JOINT_STATES,
+    TOPIC_ROBOT_DESCRIPTION,
+    TOPIC_TF,
+    TOPIC_TF_STATIC,
+    TOPICS,
+    BagError,
+    bag_format,
+    downsample_indices,
+    foot_wrench_topic,
+    typestore_for,
+    write_bag,
+)
+from biped.ros.frames import WORLD_FRAME, FrameTransform, compose, joint_transforms
+from biped.sim.simulator import Simulator
+from biped.sim.trajectory import Trajectory, TrajectoryRecorder
+
+STAND = np.array([-0.25, 0.5, -0.25] * 2)  # a crouch with flat feet (hip + knee + ankle = 0)
+SWAY = np.array([1.0, 0.0, 0.0, -1.0, 0.0, 0.0])  # the hips swing in anti-phase
+
+
+@pytest.fixture(scope="module")
+def run(robot: RobotConfig) -> Trajectory:
+    """0.5 s of closed-loop PID tracking of a hip sway at 1 kHz, every physics step recorded."""
+    sim = Simulator(robot)
+    sim.reset(STAND)
+    pid = PIDController(load_gains().arrays(), robot.effort_limit, sim.dt)
+    rec = TrajectoryRecorder()
+    w = 2 * np.pi * 2.0
+    for _ in range(500):
+        t = sim.time
+        q_ref, qd_ref = STAND + 0.1 * np.sin(w * t) * SWAY, 0.1 * w * np.cos(w * t) * SWAY
+        sim.step(pid(q_ref, sim.joint_pos(), qd_ref, sim.joint_vel()))
+        # mj_step leaves body and site poses at the pre-step qpos; refresh them so every recorded field is of one
+        # instant and the tf check below can be exact.
+        mujoco.mj_forward(sim.model, sim.data)
+        rec.record(sim, q_ref, qd_ref)
+    return rec.finish()
+
+
+def read_bag(path: Path) -> dict[str, list[tuple[int, Any]]]:
+    """Every message by topic: ``(bag time ns, message)``."""
+    out: dict[str, list[tuple[int, Any]]] = {}
+    with AnyReader([path]) as reader:
+        for conn, ns, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((ns, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+def stamp_ns(header: Any) -> int:
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def tf_list(msg: Any) -> list[FrameTransform]:
+    out = []
+    for ts in msg.transforms:
+        tr, ro = ts.transform.translation, ts.transform.rotation
+        out.append(
+            FrameTransform(
+                ts.header.frame_id, ts.child_frame_id, np.array([tr.x, tr.y, tr.z]), np.array([ro.x, ro.y, ro.z, ro.w])
+            )
+        )
+    return out
+
+
+@pytest.fixture(scope="module", params=["run.bag", "run.mcap"])
+def bag(request: pytest.FixtureRequest, run: Trajectory, robot: RobotConfig, tmp_path_factory: Any) -> Path:
+    return write_bag(run, robot, tmp_path_factory.mktemp("bag") / request.param)
+
+
+def test_downsample_picks_one_sample_per_bin() -> None:
+    t = np.arange(1, 1001) * 1e-3  # 1 kHz from 1 ms, as the recorder stamps after each step
+    idx = downsample_indices(t, 100.0)
+    assert len(idx) == 100
+    np.testing.assert_allclose(np.diff(t[idx]), 0.01)
+    np.testing.assert_array_equal(downsample_indices(t, None), np.arange(1000))
+    slow = np.arange(10) * 0.05  # 20 Hz already: nothing dropped
+    np.testing.assert_array_equal(downsample_indices(slow, 100.0), np.arange(10))
+
+
+def test_format_from_name_or_flag(tmp_path: Path) -> None:
+    assert bag_format("a/run.bag") == "ros1"
+    assert bag_format("a/run.mcap") == "ros2"
+    assert bag_format("a/run") == "ros2"
+    assert bag_format("a/run.bag", "ros2") == "ros2"
+    with pytest.raises(BagError, match=r"\.bag"):
+        bag_format("run.txt")
+    with pytest.raises(BagError, match="ros1, ros2"):
+        bag_format("run.bag", "ros3")
+
+
+def test_ros2_bag_is_a_directory_with_mcap(bag: Path) -> None:
+    if bag.suffix == ".bag":
+        assert bag.is_file()
+        assert bag.read_bytes().startswith(b"#ROSBAG V2.0\n")
+    else:
+        assert bag.is_dir() and bag.name == "run"
+        assert (bag / "metadata.yaml").is_file()
+        assert (bag / "run.mcap").read_bytes()[1:5] == b"MCAP"
+
+
+def test_topics_types_and_counts(bag: Path, run: Trajectory) -> None:
+    n = len(downsample_indices(run.t, 100.0))
+    assert n == 50
+    with AnyReader([bag]) as reader:
+        topics = {c.topic: c for c in reader.connections}
+        assert set(topics) == set(TOPICS)
+        for topic, conn in topics.items():
+            assert conn.msgtype == TOPICS[topic]
+            assert conn.msgcount == (1 if topic in LATCHED_TOPICS else n), topic
+            if bag.suffix == ".bag":
+                assert conn.ext.latching == (1 if topic in LATCHED_TOPICS else None)  # type: ignore[union-attr]
+            elif topic in LATCHED_TOPICS:
+                (qos,) = conn.ext.offered_qos_profiles  # type: ignore[union-attr]
+                assert qos.durability == QosDurability.TRANSIENT_LOCAL
+
+
+def test_stamps_are_simulation_time_and_monotonic(bag: Path, run: Trajectory) -> None:
+    msgs = read_bag(bag)
+    idx = downsample_indices(run.t, 100.0)
+    expected = np.round(run.t[idx] * 1e9).astype(np.int64)
+    for topic in (TOPIC_JOINT_STATES, TOPIC_JOINT_REFERENCES, TOPIC_COM, *(foot_wrench_topic(s) for s in names.SIDES)):
+        bag_ns = np.array([ns for ns, _ in msgs[topic]])
+        head_ns = np.array([stamp_ns(m.header) for _, m in msgs[topic]])
+        np.testing.assert_array_equal(bag_ns, expected, err_msg=topic)
+        np.testing.assert_array_equal(head_ns, expected, err_msg=topic)
+        assert np.all(np.diff(bag_ns) > 0)
+    tf_ns = [{stamp_ns(t.header) for t in m.transforms} for _, m in msgs[TOPIC_TF]]
+    assert [s.pop() for s in tf_ns] == list(expected)
+
+
+def test_joint_states_and_references_match_run(bag: Path, run: Trajectory) -> None:
+    msgs = read_bag(bag)
+    idx = downsample_indices(run.t, 100.0)
+    for k, (_, js) in enumerate(msgs[TOPIC_JOINT_STATES]):
+        assert list(js.name) == list(names.JOINT_NAMES)
+        np.testing.assert_array_equal(js.position, run.q[idx[k]])
+        np.testing.assert_array_equal(js.velocity, run.qd[idx[k]])
+        np.testing.assert_array_equal(js.effort, run.torque[idx[k]])
+    for k, (_, ref) in enumerate(msgs[TOPIC_JOINT_REFERENCES]):
+        assert list(ref.name) == list(names.JOINT_NAMES)
+        np.testing.assert_array_equal(ref.position, run.q_ref[idx[k]])
+        np.testing.assert_array_equal(ref.velocity, run.qd_ref[idx[k]])
+        assert len(ref.effort) == 0
+    # the run really moved: the sway is in the bag, not a constant
+    hips = np.array([m.position[0] for _, m in msgs[TOPIC_JOINT_REFERENCES]])
+    assert np.ptp(hips) > 0.15
+    coms = np.array([[m.point.x, m.point.y, m.point.z] for _, m in msgs[TOPIC_COM]])
+    np.testing.assert_array_equal(coms, run.com[idx])
+    assert all(m.header.frame_id == WORLD_FRAME for _, m in msgs[TOPIC_COM])
+    flags = np.array([list(m.data) for _, m in msgs[TOPIC_FOOT_CONTACTS]])
+    np.testing.assert_array_equal(flags, run.contact[idx].astype(np.uint8))
+    assert flags.any() and not flags.all()  # the sway rocks the robot from foot to foot
+
+
+def test_robot_description_is_the_urdf(bag: Path, robot: RobotConfig) -> None:
+    ((_, msg),) = read_bag(bag)[TOPIC_ROBOT_DESCRIPTION]
+    assert msg.data == to_urdf(robot)
+
+
+def test_tf_tree_puts_the_soles_where_mujoco_does(bag: Path, run: Trajectory, robot: RobotConfig) -> None:
+    """Chaining the bag's /tf and /tf_static reproduces the simulator's sole sites: the frames agree with MuJoCo."""
+    msgs = read_bag(bag)
+    ((_, static),) = msgs[TOPIC_TF_STATIC]
+    statics = tf_list(static)
+    assert {t.child for t in statics} == {names.sole_site(s) for s in names.SIDES}
+    idx = downsample_indices(run.t, 100.0)
+    links = set(names.LINK_NAMES)
+    for k, (_, msg) in enumerate(msgs[TOPIC_TF]):
+        tree = tf_list(msg) + statics
+        assert {t.child for t in tree} == links | {names.sole_site(s) for s in names.SIDES}
+        for j, side in enumerate(names.SIDES):
+            p = compose(tree, WORLD_FRAME, names.sole_site(side))[:3, 3]
+            np.testing.assert_allclose(p, run.sole_pos[idx[k], j], atol=1e-9)
+        # ground force in the sole frame: all normal force, the feet are flat
+        for j, side in enumerate(names.SIDES):
+            f = msgs[foot_wrench_topic(side)][k][1].wrench.force
+            assert np.hypot(np.hypot(f.x, f.y), f.z) == pytest.approx(run.foot_force[idx[k], j])
+
+
+def test_link_frames_match_dh_kinematics(robot: RobotConfig) -> None:
+    """The URDF-joint transforms and the DH chain put the sole at the same point in the waist frame."""
+    from biped.ros.frames import static_transforms
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q = rng.uniform(robot.joint_lower, robot.joint_upper)
+        tree = joint_transforms(robot, q) + static_transforms(robot)
+        for i, side in enumerate(names.SIDES):
+            p = compose(tree, names.WAIST, names.sole_site(side))[:3, 3]
+            np.testing.assert_allclose(p, sole_position(robot, side, q[3 * i : 3 * i + 3]), atol=1e-12)
+
+
+def test_full_rate_keeps_every_sample(run: Trajectory, robot: RobotConfig, tmp_path: Path) -> None:
+    path = write_bag(run.slice(0, 40), robot, tmp_path / "full.bag", rate_hz=None)
+    assert len(read_bag(path)[TOPIC_JOINT_STATES]) == 40
+
+
+def test_failed_write_keeps_the_old_bag(run: Trajectory, robot: RobotConfig, tmp_path: Path) -> None:
+    for name in ("old.bag", "old"):
+        path = write_bag(run.slice(0, 30), robot, tmp_path / name)
+        before = {p: p.read_bytes() for p in ([path] if path.is_file() else sorted(path.iterdir()))}
+        bad = Trajectory(**{**run.slice(0, 30).__dict__, "t": run.t[:30][::-1].copy()})
+        with pytest.raises(BagError, match="strictly increasing"):
+            write_bag(bad, robot, tmp_path / name)
+        assert {p: p.read_bytes() for p in before} == before
+        assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left behind
+        # a second good write replaces the bag
+        write_bag(run.slice(0, 20), robot, tmp_path / name)
+        assert len(read_bag(path)[TOPIC_JOINT_STATES]) == 2
+
+
+def test_refuses_to_replace_a_directory_that_is_not_a_bag(run: Trajectory, robot: RobotConfig, tmp_path: Path) -> None:
+    keep = tmp_path / "results"
+    keep.mkdir()
+    (keep / "notes.txt").write_text("mine")
+    with pytest.raises(BagError, match="not a ROS 2 bag"):
+        write_bag(run.slice(0, 10), robot, keep)
+    assert (keep / "notes.txt").read_text() == "mine"
+
+
+@pytest.mark.skipif(importlib.util.find_spec("rospy") is None, reason="Debian ROS 1 not installed")
+def test_ros1_definitions_match_the_installed_ros() -> None:
+    """The md5 sums the bag carries are those of the installed ROS 1 messages, so `rosbag play` accepts it."""
+    ts = typestore_for("ros1")
+    for msgtype in set(TOPICS.values()):
+        pkg, _, name = msgtype.split("/")
+        cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
+        assert ts.generate_msgdef(msgtype)[1] == cls._md5sum, msgtype
+
+
+@pytest.mark.skipif(importlib.util.find_spec("rosbag") is None, reason="ROS 1 rosbag not installed")
+def test_ros1_rosbag_reads_it(run: Trajectory, robot: RobotConfig, tmp_path: Path) -> None:
+    rosbag = importlib.import_module("rosbag")
+    path = write_bag(run, robot, tmp_path / "run.bag")
+    with rosbag.Bag(str(path)) as b:
+        info = b.get_type_and_topic_info().topics
+        assert {t: v.message_count for t, v in info.items()} == {t: (1 if t in LATCHED_TOPICS else 50) for t in TOPICS}
+        (_, js, t), *_ = b.read_messages(topics=[TOPIC_JOINT_STATES])
+        assert tuple(js.name) == names.JOINT_NAMES
+        assert js.header.stamp.to_nsec() == t.to_nsec() == round(run.t[0] * 1e9)
