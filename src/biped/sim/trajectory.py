@@ -7,8 +7,8 @@ the simulator.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Any
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
