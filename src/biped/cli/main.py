@@ -15,7 +15,7 @@ from typing import NoReturn
 from biped.errors import BipedError
 
 #: Command-group modules, in help order.
-COMMAND_MODULES: tuple[str, ...] = ("model",)
+COMMAND_MODULES: tuple[str, ...] = ("model", "train")
 
 Handler = Callable[[argparse.Namespace], int | None]
 

@@ -1,0 +1,26 @@
+# SAC for comparison, with Stable-Baselines3's usual settings (lr 3e-4, batch 256, tau 0.005, automatic entropy
+# tuning, no added action noise), the paper's network sizes, buffer and environment.
+algo: sac
+timesteps: 1000000
+seed: 0
+env:
+  mount: planar
+  action_mode: position
+  friction_low: 0.5
+  friction_high: 1.0
+  episode_duration: 20.0
+hyper:
+  learning_rate: 0.0003
+  gamma: 0.99
+  buffer_size: 100000
+  batch_size: 256
+  tau: 0.005
+  learning_starts: 1000
+  train_freq: 1
+  gradient_steps: 1
+  net_arch: [256, 128]
+  activation: relu
+  noise: {kind: none}
+  extra: {ent_coef: auto}
+checkpoint_freq: 50000
+eval_freq: 25000

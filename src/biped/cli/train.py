@@ -1,0 +1,55 @@
+"""``biped train``: train DDPG (the paper's), TD3 or SAC; ``--resume DIR`` continues a run."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from biped.errors import ConfigError
+
+
+def _nonneg_int(name: str) -> type[int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer (got {text!r})") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1 (got {text})")
+        return value
+
+    parse.__name__ = name
+    return parse  # type: ignore[return-value]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from biped.rl.config import ALGOS
+
+    p = sub.add_parser("train", help="train the RL walking policy (DDPG as in the paper, or TD3/SAC)")
+    p.add_argument("--algo", choices=ALGOS, default=None, help="algorithm (default: the config's; ddpg)")
+    p.add_argument("--config", type=Path, metavar="FILE", help="training config YAML (default: configs/<algo>.yaml)")
+    p.add_argument("--timesteps", type=_nonneg_int("--timesteps"), metavar="N", help="total env steps")
+    p.add_argument("--seed", type=int, metavar="S", help="random seed (default: the config's)")
+    p.add_argument("--out", type=Path, metavar="DIR", help="run folder to create")
+    p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its newest checkpoint")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_train)
+
+
+def _train(args: argparse.Namespace) -> int:
+    from biped.rl.config import config_for
+    from biped.rl.train import resume, train
+
+    if args.resume is not None:
+        if args.out is not None or args.config is not None or args.algo is not None or args.seed is not None:
+            raise ConfigError("--resume DIR takes its config from DIR; give only --timesteps with it")
+        path = resume(args.resume, timesteps=args.timesteps, progress=not args.no_progress)
+    else:
+        if args.out is None:
+            raise ConfigError("--out DIR is required (or --resume DIR)")
+        if args.seed is not None and args.seed < 0:
+            raise ConfigError(f"--seed must be >= 0 (got {args.seed})")
+        cfg = config_for(args.algo, args.config, timesteps=args.timesteps, seed=args.seed)
+        path = train(cfg, args.out, progress=not args.no_progress)
+    print(f"last checkpoint: {path}")
+    return 0

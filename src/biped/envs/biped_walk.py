@@ -1,0 +1,328 @@
+"""``biped/BipedWalk-v0``: the paper's RL task (§IV-B) on the project's MuJoCo model."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from biped.control.pid import GainsConfig, PIDController, load_gains
+from biped.envs import rewards
+from biped.envs.randomization import PAPER_FRICTION, FrictionRange
+from biped.robot import names
+from biped.robot.config import RobotConfig, load_robot
+from biped.robot.mjcf import MOUNTS, TIMESTEP, Mount
+from biped.sim.simulator import Simulator
+
+ActionMode = Literal["position", "torque"]
+ACTION_MODES: tuple[ActionMode, ...] = ("position", "torque")
+
+#: Observation layout: (name, size, unit). The env docstring's table is this list written out.
+OBS_LAYOUT: tuple[tuple[str, int, str], ...] = (
+    ("joint_pos", names.N_JOINTS, "rad"),
+    ("joint_vel", names.N_JOINTS, "rad/s"),
+    ("com_pos", 3, "m"),
+    ("foot_contact", 2, "0/1"),
+    ("waist_rpy", 3, "rad"),
+    ("waist_angvel", 3, "rad/s"),
+    ("com_vel", 3, "m/s"),
+)
+OBS_SIZE = sum(n for _, n, _ in OBS_LAYOUT)
+
+
+def obs_slices() -> dict[str, slice]:
+    """Where each named block lives in the observation vector."""
+    out, i = {}, 0
+    for name, n, _ in OBS_LAYOUT:
+        out[name] = slice(i, i + n)
+        i += n
+    return out
+
+
+def standing_pose(knee_bend: float) -> NDArray[np.float64]:
+    """Both legs with the knee bent by ``knee_bend`` rad and the feet flat under the hips (waist level)."""
+    leg = np.array([-knee_bend / 2, knee_bend, -knee_bend / 2])
+    return np.concatenate([leg, leg])
+
+
+def position_targets(
+    action: NDArray[np.float64], q0: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Map a normalized action to joint targets: 0 → the standing pose, −1 → the lower limit, +1 → the upper limit
+    (piecewise linear, so every target lies within the joint limits)."""
+    a = np.clip(action, -1.0, 1.0)
+    return np.where(a >= 0, q0 + a * (hi - q0), q0 + a * (q0 - lo))
+
+
+class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+    """Walk forward on flat ground with the 6-DoF biped (paper §IV-B, eq. 4, Table III).
+
+    ## Action space
+    ``Box(-1, 1, (6,), float32)``, one entry per joint in ``JOINT_NAMES`` order (left hip, knee, ankle, right hip,
+    knee, ankle). Held for one control step of ``frame_skip`` physics steps (0.02 s = 20 × 1 ms).
+
+    - ``action_mode="position"`` (default): joint targets, 0 = the standing pose, −1/+1 = the lower/upper joint
+      limit (piecewise linear), tracked by the paper's PID (Table II, ``biped.control.pid``) at the 1 kHz physics
+      rate with zero reference velocity.
+    - ``action_mode="torque"``: joint torques, ±1 = ± the actuator's effort limit (20, 20, 10 N·m).
+
+    ## Observation space
+    ``Box(-inf, inf, (26,), float32)``: the paper's state (joint angles, joint velocities, CoM position, foot
+    contacts) plus what the reward needs (waist orientation and angular velocity, CoM velocity).
+
+    | Index | Observation                                                   | Name / frame                   | Unit  |
+    |-------|---------------------------------------------------------------|--------------------------------|-------|
+    | 0-5   | joint angles                                                  | ``JOINT_NAMES`` order          | rad   |
+    | 6-11  | joint angular velocities                                      | ``JOINT_NAMES`` order          | rad/s |
+    | 12    | CoM x relative to the midpoint of the two sole points         | world x (forward)              | m     |
+    | 13    | CoM y relative to the midpoint of the two sole points         | world y (left)                 | m     |
+    | 14    | CoM height above the floor                                    | world z                        | m     |
+    | 15-16 | foot contact (left, right): touch force > 1 N                 | 0 or 1                         | -     |
+    | 17-19 | waist roll, pitch, yaw (ZYX Euler; + pitch = leaning forward) | world                          | rad   |
+    | 20-22 | waist angular velocity (x, y, z)                              | world                          | rad/s |
+    | 23-25 | CoM linear velocity (x, y, z)                                 | world                          | m/s   |
+
+    The CoM x/y are relative to the feet so that the observation does not grow with the distance walked. On the
+    ``planar`` mount the lateral quantities (13, 17, 19, 20, 22, 24) are identically zero: the boom removes them.
+
+    ## Rewards
+    Eq. (4), each term in ``info`` under its key (``biped.envs.rewards.TERM_KEYS``), the reward being their sum:
+
+    - ``reward_forward`` = ``b1·vx`` (CoM forward velocity, m/s)
+    - ``reward_lateral`` = ``−b2·vy²``; ``reward_vertical`` = ``−b3·vz²``
+    - ``reward_orientation`` = ``−b4·(b5·pitch² + b6·roll² + b7·yaw²)``
+    - ``reward_vertical_accel`` = ``−b8·|az|``: Table III's "vertical acceleration" (eq. 4 prints ``|z'|``), with
+      az the mean vertical CoM acceleration over the control step, m/s²
+    - ``reward_control`` = ``−b9·Σa²`` over the normalized action
+    - ``reward_healthy`` = ``healthy_reward`` per step while upright: **not** in the paper, 0 by default
+
+    Defaults are Table III: b1..b9 = 100, 10, 50, 20, 1, 1, 1, 5, 0.005 (keywords ``forward_weight`` ...
+    ``control_weight``). On the planar mount the lateral, roll and yaw terms are always 0.
+
+    ## Starting state
+    Standing on both flat feet with the knees bent by ``knee_bend`` (0.4 rad), the lowest sole point on the floor,
+    plus joint-angle noise U(−``reset_noise_scale``, +``reset_noise_scale``) rad; zero velocity. The floor friction
+    is drawn from U(``friction_range``) (paper: 0.5 to 1.0) each episode and reported as ``info["friction"]``.
+
+    ## Episode end
+    - Truncation after ``episode_duration`` (20 s = 1000 control steps).
+    - Termination on a fall: the waist height leaves ``healthy_z_range`` (m), ``|pitch|`` or ``|roll|`` exceeds
+      ``max_tilt`` (rad), or any body other than a foot touches the floor (``info["fell"]``).
+    - Termination when the physics is no longer finite (NaN/inf state, or MuJoCo's instability warning):
+      ``info["nonfinite"]`` is True, the last finite observation is returned and the reward is 0.
+
+    ## Info
+    The reward terms, ``friction``, ``distance`` (CoM x travelled since reset, m), ``x_position``, ``fell``,
+    ``nonfinite``, ``healthy``.
+
+    ## Arguments
+    Every tunable is a keyword of the constructor, reachable through ``gym.make("biped/BipedWalk-v0", **kw)``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}  # noqa: RUF012
+
+    def __init__(
+        self,
+        robot: RobotConfig | None = None,
+        mount: Mount = "planar",
+        action_mode: ActionMode = "position",
+        frame_skip: int = 20,
+        episode_duration: float = 20.0,
+        forward_weight: float = 100.0,
+        lateral_weight: float = 10.0,
+        vertical_weight: float = 50.0,
+        orientation_weight: float = 20.0,
+        pitch_weight: float = 1.0,
+        roll_weight: float = 1.0,
+        yaw_weight: float = 1.0,
+        vertical_accel_weight: float = 5.0,
+        control_weight: float = 0.005,
+        healthy_reward: float = 0.0,
+        friction_range: tuple[float, float] | FrictionRange = (PAPER_FRICTION.low, PAPER_FRICTION.high),
+        healthy_z_range: tuple[float, float] | None = None,
+        max_tilt: float = 1.0,
+        knee_bend: float = 0.4,
+        reset_noise_scale: float = 0.02,
+        gains: GainsConfig | None = None,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (480, 640),
+    ) -> None:
+        if mount not in MOUNTS:
+            raise ValueError(f"mount must be one of {MOUNTS} (got {mount!r})")
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {ACTION_MODES} (got {action_mode!r})")
+        if frame_skip < 1:
+            raise ValueError(f"frame_skip must be >= 1 (got {frame_skip})")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} (got {render_mode!r})")
+        self.robot = load_robot() if robot is None else robot
+        self.mount: Mount = mount
+        self.action_mode: ActionMode = action_mode
+        self.frame_skip = int(frame_skip)
+        self.sim = Simulator(self.robot, mount)
+        self.control_dt = TIMESTEP * self.frame_skip
+        self.max_steps = round(episode_duration / self.control_dt)
+        if self.max_steps < 1:
+            raise ValueError(f"episode_duration must cover at least one control step (got {episode_duration})")
+        self.weights = rewards.RewardWeights(
+            forward=forward_weight,
+            lateral=lateral_weight,
+            vertical=vertical_weight,
+            orientation=orientation_weight,
+            pitch=pitch_weight,
+            roll=roll_weight,
+            yaw=yaw_weight,
+            vertical_accel=vertical_accel_weight,
+            control=control_weight,
+            healthy=healthy_reward,
+        )
+        self.friction_range = (
+            friction_range if isinstance(friction_range, FrictionRange) else FrictionRange(*friction_range)
+        )
+        leg = self.robot.leg_length
+        self.healthy_z_range = (0.55 * leg, 1.5 * leg) if healthy_z_range is None else tuple(healthy_z_range)
+        self.max_tilt = float(max_tilt)
+        self.reset_noise_scale = float(reset_noise_scale)
+        self.q_stand = standing_pose(knee_bend)
+        self.q_lower, self.q_upper = self.robot.joint_lower, self.robot.joint_upper
+        self.effort = self.robot.effort_limit
+        self.pid = PIDController((load_gains() if gains is None else gains).arrays(), self.effort, self.sim.dt)
+        self._zero_qd = np.zeros(names.N_JOINTS)
+
+        self.action_space = spaces.Box(-1.0, 1.0, (names.N_JOINTS,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
+        self.render_mode = render_mode
+        self._render_size = render_size
+        self._renderer: mujoco.Renderer | None = None
+
+        self._steps = 0
+        self._x0 = 0.0
+        self._x_last = 0.0
+        self._vz_prev = 0.0
+        self._q_ref = self.q_stand.copy()
+        self._last_obs = np.zeros(OBS_SIZE, np.float32)
+        self.friction = self.sim.friction
+
+    # ------------------------------------------------------------------ task accessors
+    def _observation(self) -> NDArray[np.float32]:
+        sim = self.sim
+        com = sim.com_pos()
+        mid = sim.sole_positions().mean(axis=0)
+        com_rel = np.array([com[0] - mid[0], com[1] - mid[1], com[2]])
+        obs = np.concatenate(
+            [
+                sim.joint_pos(),
+                sim.joint_vel(),
+                com_rel,
+                sim.foot_contacts().astype(np.float64),
+                sim.waist_rpy(),
+                sim.waist_angvel(),
+                sim.com_vel(),
+            ]
+        )
+        return obs.astype(np.float32)
+
+    def is_healthy(self) -> bool:
+        """Upright: waist height within range, small pitch and roll, and only the feet touch the floor."""
+        z = float(self.sim.waist_pos()[2])
+        roll, pitch, _ = self.sim.waist_rpy()
+        lo, hi = self.healthy_z_range
+        return (
+            lo <= z <= hi
+            and abs(pitch) <= self.max_tilt
+            and abs(roll) <= self.max_tilt
+            and not self.sim.non_foot_ground_contact()
+        )
+
+    @property
+    def q_ref(self) -> NDArray[np.float64]:
+        """The joint targets of the last action (position mode), rad; the measured angles in torque mode."""
+        return self._q_ref.copy()
+
+    # ------------------------------------------------------------------ gym API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        super().reset(seed=seed)
+        rng = self.np_random
+        self.friction = self.friction_range.sample(rng)
+        self.sim.set_friction(self.friction)
+        noise = rng.uniform(-self.reset_noise_scale, self.reset_noise_scale, names.N_JOINTS)
+        q0 = np.clip(self.q_stand + noise, self.q_lower, self.q_upper)
+        self.sim.reset(q0)
+        self.pid.reset()
+        self._steps = 0
+        self._q_ref = q0.copy()
+        self._x0 = float(self.sim.com_pos()[0])
+        self._vz_prev = float(self.sim.com_vel()[2])
+        obs = self._observation()
+        self._last_obs = obs
+        return obs, self._info(fell=False, nonfinite=False, healthy=True)
+
+    def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        a = np.asarray(action, dtype=np.float64).reshape(names.N_JOINTS)
+        self._steps += 1
+        truncated = self._steps >= self.max_steps
+        if not np.isfinite(a).all():
+            return self._blown_up()
+        a = np.clip(a, -1.0, 1.0)
+        sim = self.sim
+        if self.action_mode == "position":
+            self._q_ref = position_targets(a, self.q_stand, self.q_lower, self.q_upper)
+            for _ in range(self.frame_skip):
+                sim.step(self.pid(self._q_ref, sim.joint_pos(), self._zero_qd, sim.joint_vel()))
+        else:
+            sim.step(a * self.effort, self.frame_skip)
+            self._q_ref = sim.joint_pos()
+        if not sim.is_finite():
+            return self._blown_up()
+
+        healthy = self.is_healthy()
+        com_vel = sim.com_vel()
+        terms = rewards.reward_terms(
+            self.weights, com_vel, self._vz_prev, sim.waist_rpy(), a, self.control_dt, healthy=healthy
+        )
+        self._vz_prev = float(com_vel[2])
+        reward = rewards.total(terms)
+        obs = self._observation()
+        self._last_obs = obs
+        info = self._info(fell=not healthy, nonfinite=False, healthy=healthy)
+        info.update(terms)
+        return obs, reward, not healthy, truncated and healthy, info
+
+    def _blown_up(self) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        """End the episode cleanly on a non-finite state: last finite observation, zero reward."""
+        info = self._info(fell=False, nonfinite=True, healthy=False, finite=False)
+        info.update(dict.fromkeys(rewards.TERM_KEYS, 0.0))
+        return self._last_obs.copy(), 0.0, True, False, info
+
+    def _info(self, fell: bool, nonfinite: bool, healthy: bool, finite: bool = True) -> dict[str, Any]:
+        if finite:
+            self._x_last = float(self.sim.com_pos()[0])
+        return {
+            "friction": self.friction,
+            "x_position": self._x_last,
+            "distance": self._x_last - self._x0,
+            "fell": fell,
+            "nonfinite": nonfinite,
+            "healthy": healthy,
+        }
+
+    def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            h, w = self._render_size
+            self._renderer = mujoco.Renderer(self.sim.model, h, w)
+        self._renderer.update_scene(self.sim.data, camera="side")
+        frame: NDArray[np.uint8] = self._renderer.render()
+        return frame
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,208 @@
+"""Training callbacks, one hook each (SB3 style): episode statistics, checkpoints, fixed-seed evaluation, progress
+bar, and stopping on a signal."""
+
+from __future__ import annotations
+
+import csv
+import re
+import sys
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.vec_env import VecEnv
+from tqdm import tqdm
+
+from biped.envs.rewards import TERM_KEYS
+from biped.rl.algos import save_model
+
+EPISODE_COLUMNS: tuple[str, ...] = (
+    "timesteps",
+    "episode_return",
+    "episode_length",
+    "mean_step_reward",
+    "distance",
+    "fell",
+    "nonfinite",
+    "friction",
+    *TERM_KEYS,
+)
+_CKPT = re.compile(r"^step_(\d+)\.zip$")
+
+
+class EpisodeStatsCallback(BaseCallback):
+    """Per finished training episode: a row in ``episodes.csv`` and TensorBoard scalars under ``episode/`` and
+    ``reward_terms/`` (return, length, distance, fall, friction, the episode sum of every reward term, and the fall
+    rate over the last 100 episodes)."""
+
+    def __init__(self, csv_path: Path, window: int = 100) -> None:
+        super().__init__()
+        self.csv_path = csv_path
+        self._falls: deque[float] = deque(maxlen=window)
+        self._sums: list[dict[str, float]] = []
+        self._ret: list[float] = []
+        self._len: list[int] = []
+
+    def _on_training_start(self) -> None:
+        n = self.training_env.num_envs
+        self._sums = [dict.fromkeys(TERM_KEYS, 0.0) for _ in range(n)]
+        self._ret, self._len = [0.0] * n, [0] * n
+        new = not self.csv_path.exists() or self.csv_path.stat().st_size == 0
+        self._file = self.csv_path.open("a", newline="")
+        self._writer = csv.writer(self._file)
+        if new:
+            self._writer.writerow(EPISODE_COLUMNS)
+
+    def _on_step(self) -> bool:
+        infos: list[dict[str, Any]] = self.locals["infos"]
+        rewards = self.locals["rewards"]
+        dones = self.locals["dones"]
+        for i, info in enumerate(infos):
+            for k in TERM_KEYS:
+                self._sums[i][k] += float(info.get(k, 0.0))
+            self._ret[i] += float(rewards[i])
+            self._len[i] += 1
+            if dones[i]:
+                self._finish(i, info)
+        return True
+
+    def _finish(self, i: int, info: dict[str, Any]) -> None:
+        fell = bool(info.get("fell", False)) or bool(info.get("nonfinite", False))
+        self._falls.append(float(fell))
+        ret, length = self._ret[i], self._len[i]
+        row = {
+            "timesteps": self.num_timesteps,
+            "episode_return": ret,
+            "episode_length": length,
+            "mean_step_reward": ret / max(length, 1),
+            "distance": float(info.get("distance", 0.0)),
+            "fell": int(fell),
+            "nonfinite": int(bool(info.get("nonfinite", False))),
+            "friction": float(info.get("friction", float("nan"))),
+            **self._sums[i],
+        }
+        self._writer.writerow([row[c] for c in EPISODE_COLUMNS])
+        self._file.flush()
+        log = self.logger.record
+        log("episode/return", ret)
+        log("episode/length", length)
+        log("episode/mean_step_reward", row["mean_step_reward"])
+        log("episode/distance", row["distance"])
+        log("episode/fell", float(fell))
+        log("episode/fall_rate", float(np.mean(self._falls)))
+        log("episode/friction", row["friction"])
+        for k in TERM_KEYS:
+            log(f"reward_terms/{k.removeprefix('reward_')}", self._sums[i][k])
+        self._sums[i] = dict.fromkeys(TERM_KEYS, 0.0)
+        self._ret[i], self._len[i] = 0.0, 0
+
+    def _on_training_end(self) -> None:
+        self._file.close()
+
+
+def checkpoint_paths(ckpt_dir: Path, steps: int) -> tuple[Path, Path]:
+    """Model zip and replay buffer of the checkpoint at ``steps``."""
+    return ckpt_dir / f"step_{steps}.zip", ckpt_dir / f"replay_buffer_{steps}.pkl"
+
+
+def list_checkpoints(ckpt_dir: Path) -> list[int]:
+    """Step counts of the checkpoints that have both a model and a replay buffer, oldest first."""
+    if not ckpt_dir.is_dir():
+        return []
+    steps = [int(m.group(1)) for p in ckpt_dir.iterdir() if (m := _CKPT.match(p.name))]
+    return sorted(s for s in steps if checkpoint_paths(ckpt_dir, s)[1].is_file())
+
+
+def save_checkpoint(model: Any, ckpt_dir: Path, keep_buffers: int) -> int:
+    """Save model + replay buffer at the current step; keep every model zip but only the newest buffers."""
+    steps = int(model.num_timesteps)
+    zip_path, buf_path = checkpoint_paths(ckpt_dir, steps)
+    tmp_buf = buf_path.with_name(f".{buf_path.name}.tmp")
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    model.save_replay_buffer(tmp_buf)
+    tmp_buf.replace(buf_path)
+    save_model(model, zip_path)
+    for old in list_checkpoints(ckpt_dir)[:-keep_buffers]:
+        checkpoint_paths(ckpt_dir, old)[1].unlink(missing_ok=True)
+    return steps
+
+
+class CheckpointCallback(BaseCallback):
+    """Every ``freq`` steps: model and replay buffer into ``checkpoints/`` (then ``on_save(steps)``)."""
+
+    def __init__(self, ckpt_dir: Path, freq: int, keep_buffers: int, on_save: Callable[[int], None]) -> None:
+        super().__init__()
+        self.ckpt_dir, self.freq, self.keep_buffers, self.on_save = ckpt_dir, freq, keep_buffers, on_save
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.freq == 0:
+            self.on_save(save_checkpoint(self.model, self.ckpt_dir, self.keep_buffers))
+        return True
+
+
+class FixedSeedEvalCallback(EvalCallback):
+    """SB3's :class:`EvalCallback`, but every evaluation replays the same episodes (same seeds, so the same initial
+    noise and frictions), and a resumed run keeps the earlier evaluations in ``evaluations.npz``."""
+
+    def __init__(self, eval_env: VecEnv, eval_seed: int, **kwargs: Any) -> None:
+        super().__init__(eval_env, **kwargs)
+        self.eval_seed = eval_seed
+
+    def _init_callback(self) -> None:
+        super()._init_callback()
+        if self.log_path is not None and Path(self.log_path + ".npz").is_file():
+            with np.load(self.log_path + ".npz") as old:
+                keep = old["timesteps"] <= self.model.num_timesteps
+                self.evaluations_timesteps = [int(t) for t in old["timesteps"][keep]]
+                self.evaluations_results = [list(r) for r in old["results"][keep]]
+                self.evaluations_length = [list(r) for r in old["ep_lengths"][keep]]
+            if self.evaluations_results:
+                self.best_mean_reward = float(max(np.mean(r) for r in self.evaluations_results))
+
+    def _on_step(self) -> bool:
+        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+            self.eval_env.seed(self.eval_seed)
+        return super()._on_step()
+
+
+class ProgressBarCallback(BaseCallback):
+    """A tqdm bar over the run's total steps that starts at the resumed step count."""
+
+    def __init__(self, total: int) -> None:
+        super().__init__()
+        self.total = total
+        self.bar: tqdm[Any] | None = None
+
+    def _on_training_start(self) -> None:
+        interactive = sys.stderr.isatty()
+        self.bar = tqdm(
+            total=self.total,
+            initial=self.num_timesteps,
+            unit="step",
+            dynamic_ncols=True,
+            smoothing=0.05,
+            mininterval=0.2 if interactive else 30.0,  # a log file gets a line every 30 s, not 5 per second
+        )
+
+    def _on_step(self) -> bool:
+        if self.bar is not None:
+            self.bar.update(self.num_timesteps - self.bar.n)
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+class StopFlagCallback(BaseCallback):
+    """Returns ``False`` (SB3: stop training) once ``should_stop()`` is true, e.g. after Ctrl-C or SIGTERM."""
+
+    def __init__(self, should_stop: Callable[[], bool]) -> None:
+        super().__init__()
+        self.should_stop = should_stop
+
+    def _on_step(self) -> bool:
+        return not self.should_stop()

@@ -1,0 +1,151 @@
+"""Training configuration: one typed object per run, loaded from YAML (``configs/ddpg_paper.yaml`` ...).
+
+The full resolved config is written into the run folder as ``config.yaml``, so a run is reproducible (and
+resumable) from its folder alone.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import Field, model_validator
+
+from biped.configio import StrictModel, load_yaml, validate
+from biped.errors import ConfigError
+from biped.io import atomic_write_text
+
+Algo = Literal["ddpg", "td3", "sac"]
+ALGOS: tuple[Algo, ...] = ("ddpg", "td3", "sac")
+CONFIG_DIR = Path(__file__).resolve().parents[3] / "configs"
+#: The config each algorithm trains with when no ``--config`` is given.
+DEFAULT_CONFIGS: dict[Algo, Path] = {
+    "ddpg": CONFIG_DIR / "ddpg_paper.yaml",
+    "td3": CONFIG_DIR / "td3.yaml",
+    "sac": CONFIG_DIR / "sac.yaml",
+}
+
+PosFloat = Annotated[float, Field(gt=0.0)]
+NonNegFloat = Annotated[float, Field(ge=0.0)]
+PosInt = Annotated[int, Field(ge=1)]
+
+
+class RewardConfig(StrictModel):
+    """Weights of eq. (4), paper Table III (b1..b9), plus the optional alive bonus (not in the paper)."""
+
+    forward: NonNegFloat = 100.0  # b1
+    lateral: NonNegFloat = 10.0  # b2
+    vertical: NonNegFloat = 50.0  # b3
+    orientation: NonNegFloat = 20.0  # b4
+    pitch: NonNegFloat = 1.0  # b5
+    roll: NonNegFloat = 1.0  # b6
+    yaw: NonNegFloat = 1.0  # b7
+    vertical_accel: NonNegFloat = 5.0  # b8
+    control: NonNegFloat = 0.005  # b9
+    healthy: NonNegFloat = 0.0  # alive bonus per step; 0 = the paper's reward
+
+    def env_kwargs(self) -> dict[str, float]:
+        return {
+            "forward_weight": self.forward,
+            "lateral_weight": self.lateral,
+            "vertical_weight": self.vertical,
+            "orientation_weight": self.orientation,
+            "pitch_weight": self.pitch,
+            "roll_weight": self.roll,
+            "yaw_weight": self.yaw,
+            "vertical_accel_weight": self.vertical_accel,
+            "control_weight": self.control,
+            "healthy_reward": self.healthy,
+        }
+
+
+class EnvConfig(StrictModel):
+    """The environment the policy trains in (keywords of ``biped/BipedWalk-v0``)."""
+
+    mount: Literal["planar", "free"] = "planar"
+    action_mode: Literal["position", "torque"] = "position"
+    friction_low: PosFloat = 0.5  # floor friction drawn per episode from U(low, high) (paper: 0.5 to 1.0)
+    friction_high: PosFloat = 1.0
+    episode_duration: PosFloat = 20.0  # s (paper Table III)
+    reward: RewardConfig = RewardConfig()
+
+    @model_validator(mode="after")
+    def _ordered(self) -> EnvConfig:
+        if self.friction_low > self.friction_high:
+            raise ValueError(f"friction_low ({self.friction_low}) must be <= friction_high ({self.friction_high})")
+        return self
+
+    def env_kwargs(self) -> dict[str, Any]:
+        return {
+            "mount": self.mount,
+            "action_mode": self.action_mode,
+            "friction_range": (self.friction_low, self.friction_high),
+            "episode_duration": self.episode_duration,
+            **self.reward.env_kwargs(),
+        }
+
+
+class NoiseConfig(StrictModel):
+    """Exploration noise added to the actor's action (DDPG, TD3); SAC explores through its own entropy."""
+
+    kind: Literal["ornstein_uhlenbeck", "normal", "none"] = "ornstein_uhlenbeck"
+    sigma: NonNegFloat = 0.2  # volatility (OU) or standard deviation (normal), in normalized action units
+    theta: PosFloat = 0.15  # OU mean-reversion rate, 1/s
+    dt: PosFloat = 0.01  # OU time step
+
+
+class AlgoConfig(StrictModel):
+    """Hyperparameters passed to the Stable-Baselines3 algorithm."""
+
+    learning_rate: PosFloat = 1e-3  # actor and critic
+    gamma: Annotated[float, Field(gt=0.0, le=1.0)] = 0.99
+    buffer_size: PosInt = 100_000
+    batch_size: PosInt = 64
+    tau: Annotated[float, Field(gt=0.0, le=1.0)] = 0.001
+    learning_starts: Annotated[int, Field(ge=0)] = 1000
+    train_freq: PosInt = 1  # env steps between updates
+    gradient_steps: PosInt = 1  # updates per train_freq
+    net_arch: list[PosInt] = Field(default_factory=lambda: [256, 128])  # hidden units, actor and critic alike
+    activation: Literal["relu", "tanh"] = "relu"
+    noise: NoiseConfig = NoiseConfig()
+    extra: dict[str, float | int | str | bool] = Field(default_factory=dict)  # other SB3 keywords (policy_delay ...)
+
+
+class TrainConfig(StrictModel):
+    """One training run."""
+
+    algo: Algo = "ddpg"
+    timesteps: PosInt = 1_000_000  # total environment steps (paper: 1M)
+    seed: Annotated[int, Field(ge=0)] = 0
+    env: EnvConfig = EnvConfig()
+    hyper: AlgoConfig = AlgoConfig()
+    checkpoint_freq: PosInt = 50_000  # steps between checkpoints (model + replay buffer)
+    keep_buffers: PosInt = 2  # replay buffers kept on disk (the newest); every model zip is kept
+    eval_freq: PosInt = 25_000  # steps between evaluations on fixed seeds
+    eval_episodes: PosInt = 5
+    eval_seed: Annotated[int, Field(ge=0)] = 1_000_000  # seed of the first evaluation episode, every time
+    torch_threads: PosInt = 1
+
+
+def load_train_config(path: str | Path) -> TrainConfig:
+    """Load and validate a training config (one-line :class:`ConfigError` on any problem)."""
+    return load_yaml(TrainConfig, path)
+
+
+def config_for(algo: str | None, path: str | Path | None, **overrides: Any) -> TrainConfig:
+    """The config of a run: ``path`` (or ``algo``'s default file), with ``algo`` and any non-None overrides applied."""
+    if algo is not None and algo not in ALGOS:
+        raise ConfigError(f"--algo must be one of {', '.join(ALGOS)} (got {algo!r})")
+    if path is None:
+        path = DEFAULT_CONFIGS[algo or "ddpg"]
+    cfg = load_train_config(path)
+    data = cfg.model_dump()
+    if algo is not None:
+        data["algo"] = algo
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    return validate(TrainConfig, data, str(path))
+
+
+def save_config(cfg: TrainConfig, path: str | Path) -> Path:
+    return atomic_write_text(path, yaml.safe_dump(cfg.model_dump(), sort_keys=False))

@@ -1,0 +1,215 @@
+"""Train, checkpoint and resume a run; the run folder is the unit of reproducibility.
+
+Run folder layout (``--out DIR``)::
+
+    DIR/config.yaml              the full resolved TrainConfig (what --resume reads)
+    DIR/run.json                 status, step count, wall time, command, machine, library versions
+    DIR/episodes.csv             one row per training episode: return, length, distance, fall, friction, terms
+    DIR/tb/<ALGO>_0/             TensorBoard events (episode/, reward_terms/, eval/, train/, rollout/, time/)
+    DIR/checkpoints/step_N.zip   the model every checkpoint_freq steps, on Ctrl-C/SIGTERM and at the end
+    DIR/checkpoints/replay_buffer_N.pkl   the replay buffer beside it (only the newest keep_buffers are kept)
+    DIR/eval/evaluations.npz     fixed-seed evaluations (SB3 EvalCallback format)
+    DIR/eval/best_model.zip      the model with the best mean evaluation return so far
+    DIR/final_model.zip          the model when the run reached its step budget
+
+No observation or reward normalization is used (the paper has none), so there are no statistics to checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from biped.errors import BipedError
+from biped.io import write_json
+from biped.rl.algos import (
+    ALGO_CLASSES,
+    load_policy,
+    make_env,
+    make_model,
+    make_vec_env,
+    save_model,
+    seed_everything,
+    tag_model,
+)
+from biped.rl.callbacks import (
+    CheckpointCallback,
+    EpisodeStatsCallback,
+    FixedSeedEvalCallback,
+    ProgressBarCallback,
+    StopFlagCallback,
+    checkpoint_paths,
+    list_checkpoints,
+    save_checkpoint,
+)
+from biped.rl.config import TrainConfig, load_train_config, save_config
+from biped.rl.signals import graceful_stop
+
+CONFIG_FILE = "config.yaml"
+RUN_FILE = "run.json"
+FINAL_MODEL = "final_model.zip"
+BEST_MODEL = "eval/best_model.zip"
+
+
+class RunDirError(BipedError):
+    """The run folder cannot be created or resumed."""
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import mujoco
+    import stable_baselines3
+    import torch
+
+    return {
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+        "gymnasium": gymnasium.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+    }
+
+
+class _RunLog:
+    """``run.json``: updated at start, at every checkpoint and at the end."""
+
+    def __init__(self, out: Path, cfg: TrainConfig) -> None:
+        self.path = out / RUN_FILE
+        old: dict[str, Any] = json.loads(self.path.read_text()) if self.path.is_file() else {}
+        self.data: dict[str, Any] = {
+            "algo": cfg.algo,
+            "target_timesteps": cfg.timesteps,
+            "timesteps": old.get("timesteps", 0),
+            "status": "running",
+            "sessions": old.get("sessions", []),
+            "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "processor": platform.machine()},
+            "versions": _versions(),
+        }
+        self.t0 = time.time()
+        self.data["sessions"].append(
+            {"started": datetime.now(UTC).isoformat(timespec="seconds"), "argv": sys.argv, "pid": os.getpid()}
+        )
+        self.write()
+
+    def update(self, timesteps: int, status: str | None = None) -> None:
+        s = self.data["sessions"][-1]
+        s["wall_s"] = round(time.time() - self.t0, 1)
+        s["end_timesteps"] = timesteps
+        self.data["timesteps"] = timesteps
+        self.data["wall_s_total"] = round(sum(x.get("wall_s", 0.0) for x in self.data["sessions"]), 1)
+        if status is not None:
+            self.data["status"] = status
+        self.write()
+
+    def write(self) -> None:
+        write_json(self.path, self.data)
+
+
+def _callbacks(cfg: TrainConfig, out: Path, log: _RunLog, stop: Any, progress: bool) -> list[BaseCallback]:
+    eval_env = DummyVecEnv([lambda: make_env(cfg.env.env_kwargs())])
+    cbs: list[BaseCallback] = [
+        EpisodeStatsCallback(out / "episodes.csv"),
+        CheckpointCallback(out / "checkpoints", cfg.checkpoint_freq, cfg.keep_buffers, log.update),
+        FixedSeedEvalCallback(
+            eval_env,
+            eval_seed=cfg.eval_seed,
+            n_eval_episodes=cfg.eval_episodes,
+            eval_freq=cfg.eval_freq,
+            log_path=str(out / "eval"),
+            best_model_save_path=str(out / "eval"),
+            deterministic=True,
+            verbose=0,
+        ),
+        StopFlagCallback(stop),
+    ]
+    if progress:
+        cbs.append(ProgressBarCallback(cfg.timesteps))
+    return cbs
+
+
+def _learn(model: OffPolicyAlgorithm, cfg: TrainConfig, out: Path, log: _RunLog, progress: bool) -> Path:
+    """Train up to ``cfg.timesteps`` in total; on a stop request or at the end, checkpoint and return it."""
+    remaining = cfg.timesteps - model.num_timesteps
+    with graceful_stop() as stop:
+        if remaining > 0:
+            model.learn(
+                remaining,
+                callback=CallbackList(_callbacks(cfg, out, log, stop, progress)),
+                reset_num_timesteps=False,
+                tb_log_name=cfg.algo.upper(),
+                log_interval=1,  # dump TensorBoard scalars after every episode
+            )
+        steps = save_checkpoint(model, out / "checkpoints", cfg.keep_buffers)
+        done = steps >= cfg.timesteps
+        if done:
+            save_model(model, out / FINAL_MODEL)
+        log.update(steps, "finished" if done else "interrupted")
+        if stop.signal is not None:
+            print(f"stopped by signal {stop.signal} at step {steps}; resume with: biped train --resume {out}")
+    return checkpoint_paths(out / "checkpoints", steps)[0]
+
+
+def train(cfg: TrainConfig, out: str | Path, progress: bool = True) -> Path:
+    """Start a new run in ``out`` (which must not hold a run already). Returns the last checkpoint's model zip."""
+    out = Path(out)
+    if (out / CONFIG_FILE).exists():
+        raise RunDirError(f"{out} already holds a run; resume it with --resume {out} or choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, out / CONFIG_FILE)
+    seed_everything(cfg.seed, cfg.torch_threads)
+    env = make_vec_env(cfg.env.env_kwargs())
+    model = make_model(cfg, env, tensorboard_log=str(out / "tb"))
+    log = _RunLog(out, cfg)
+    return _learn(model, cfg, out, log, progress)
+
+
+def resume(out: str | Path, timesteps: int | None = None, progress: bool = True) -> Path:
+    """Continue the run in ``out`` from its newest checkpoint (model + replay buffer); the step count continues.
+    ``timesteps`` raises (or lowers) the run's total step budget."""
+    out = Path(out)
+    if not (out / CONFIG_FILE).is_file():
+        raise RunDirError(f"{out}: not a run folder (no {CONFIG_FILE})")
+    cfg = load_train_config(out / CONFIG_FILE)
+    if timesteps is not None:
+        cfg = cfg.model_copy(update={"timesteps": timesteps})
+        save_config(cfg, out / CONFIG_FILE)
+    ckpts = list_checkpoints(out / "checkpoints")
+    if not ckpts:
+        raise RunDirError(f"{out}: no checkpoint with a replay buffer to resume from")
+    zip_path, buf_path = checkpoint_paths(out / "checkpoints", ckpts[-1])
+    seed_everything(cfg.seed + ckpts[-1], cfg.torch_threads)
+    env = make_vec_env(cfg.env.env_kwargs())
+    model, _ = load_policy(zip_path, env=env)
+    model.tensorboard_log = str(out / "tb")
+    model.load_replay_buffer(buf_path)
+    tag_model(model, cfg.algo, cfg.env.env_kwargs())
+    log = _RunLog(out, cfg)
+    return _learn(model, cfg, out, log, progress)
+
+
+def best_model_in(out: str | Path) -> Path:
+    """The policy to evaluate in a run folder: the best evaluated model, else the final one, else the newest
+    checkpoint."""
+    out = Path(out)
+    for p in (out / BEST_MODEL, out / FINAL_MODEL):
+        if p.is_file():
+            return p
+    ckpts = sorted(
+        (int(p.stem.removeprefix("step_")), p) for p in (out / "checkpoints").glob("step_*.zip") if p.is_file()
+    )
+    if not ckpts:
+        raise RunDirError(f"{out}: no model in this run folder")
+    return ckpts[-1][1]
+
+
+__all__ = ["ALGO_CLASSES", "best_model_in", "resume", "train"]
