@@ -15,7 +15,7 @@ from typing import NoReturn
 from biped.errors import BipedError
 
 #: Command-group modules, in help order.
-COMMAND_MODULES: tuple[str, ...] = ("model", "train")
+COMMAND_MODULES: tuple[str, ...] = ("model", "train", "evaluate")
 
 Handler = Callable[[argparse.Namespace], int | None]
 

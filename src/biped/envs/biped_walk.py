@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Literal
 
 import gymnasium as gym
@@ -119,6 +120,11 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     The reward terms, ``friction``, ``distance`` (CoM x travelled since reset, m), ``x_position``, ``fell``,
     ``nonfinite``, ``healthy``.
 
+    ## Evaluation hook
+    ``env.unwrapped.substep_hook(sim, q_ref)``, when set, runs after every 1 ms physics step: ``biped eval`` records
+    a full-rate :class:`~biped.sim.trajectory.Trajectory` with it. ``env.unwrapped.sim`` is the
+    :class:`~biped.sim.simulator.Simulator`.
+
     ## Arguments
     Every tunable is a keyword of the constructor, reachable through ``gym.make("biped/BipedWalk-v0", **kw)``.
     """
@@ -206,6 +212,8 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._q_ref = self.q_stand.copy()
         self._last_obs = np.zeros(OBS_SIZE, np.float32)
         self.friction = self.sim.friction
+        #: Called after every physics step with the simulator and the joint targets (evaluation records with it).
+        self.substep_hook: Callable[[Simulator, NDArray[np.float64]], None] | None = None
 
     # ------------------------------------------------------------------ task accessors
     def _observation(self) -> NDArray[np.float32]:
@@ -271,13 +279,21 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             return self._blown_up()
         a = np.clip(a, -1.0, 1.0)
         sim = self.sim
+        hook = self.substep_hook
         if self.action_mode == "position":
             self._q_ref = position_targets(a, self.q_stand, self.q_lower, self.q_upper)
             for _ in range(self.frame_skip):
                 sim.step(self.pid(self._q_ref, sim.joint_pos(), self._zero_qd, sim.joint_vel()))
-        else:
+                if hook is not None:
+                    hook(sim, self._q_ref)
+        elif hook is None:
             sim.step(a * self.effort, self.frame_skip)
             self._q_ref = sim.joint_pos()
+        else:
+            for _ in range(self.frame_skip):
+                sim.step(a * self.effort)
+                self._q_ref = sim.joint_pos()
+                hook(sim, self._q_ref)
         if not sim.is_finite():
             return self._blown_up()
 

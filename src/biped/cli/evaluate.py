@@ -1,0 +1,101 @@
+"""``biped eval``: how well a trained policy walks (metrics.json, a video, optionally a ROS bag; the learning curve
+when given a run folder)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from biped.errors import ConfigError
+
+DEFAULT_MODEL = Path(__file__).resolve().parents[3] / "models" / "ddpg_paper.zip"
+
+
+def _positive_int(name: str) -> type[int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer (got {text!r})") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1 (got {text})")
+        return value
+
+    parse.__name__ = name
+    return parse  # type: ignore[return-value]
+
+
+def _friction(text: str) -> object:
+    from biped.envs.randomization import parse_friction
+
+    try:
+        return parse_friction(text)
+    except ConfigError as err:
+        raise argparse.ArgumentTypeError(f"--friction: {err}") from None
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("eval", help="evaluate a trained policy: gait metrics, return, fall rate, video")
+    p.add_argument(
+        "model",
+        type=Path,
+        nargs="?",
+        default=DEFAULT_MODEL,
+        metavar="DIR_OR_MODEL",
+        help="a run folder (its best model) or a policy zip (default: models/ddpg_paper.zip)",
+    )
+    p.add_argument("--episodes", type=_positive_int("--episodes"), default=5, metavar="N")
+    p.add_argument("--friction", type=_friction, default=None, metavar="LO:HI", help="floor friction range")
+    p.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the first episode")
+    p.add_argument("--video", action=argparse.BooleanOptionalAction, default=True, help="MP4 of the first episode")
+    p.add_argument("--bag", type=Path, default=None, metavar="PATH", help="ROS bag of the first episode")
+    p.add_argument("--out", type=Path, default=Path("runs/eval"), metavar="DIR")
+    p.set_defaults(handler=_eval)
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from biped.io import write_json
+    from biped.rl.evaluate import EVAL_SEED, evaluate
+    from biped.rl.train import best_model_in
+
+    src: Path = args.model
+    if not src.exists():
+        raise ConfigError(f"{src}: no such run folder or model file")
+    if args.seed is not None and args.seed < 0:
+        raise ConfigError(f"--seed must be >= 0 (got {args.seed})")
+    model_path = best_model_in(src) if src.is_dir() else src
+    summary, episodes, env = evaluate(
+        model_path,
+        episodes=args.episodes,
+        friction=args.friction,
+        seed=EVAL_SEED if args.seed is None else args.seed,
+        film_first=args.video,
+    )
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    first = episodes[0]
+    first.traj.save(out / "episode_0.npz")
+    if args.video and first.qpos_frames.shape[0] > 0:
+        from biped.sim.render import DEFAULT_FPS, render_video
+
+        summary["video"] = str(render_video(env.sim.model, first.qpos_frames, out / "episode_0.mp4", DEFAULT_FPS))
+    if args.bag is not None:
+        from biped.ros.bag import write_bag
+
+        summary["bag"] = str(write_bag(first.traj, env.robot, args.bag))
+    if src.is_dir():
+        from biped.rl.curves import learning_curve, plot_learning_curve, write_curve_csv
+
+        curve = learning_curve(src)
+        summary["learning_curve"] = str(plot_learning_curve(curve, out / "learning_curve.png"))
+        write_curve_csv(curve, out / "learning_curve.csv")
+    write_json(out / "metrics.json", summary)
+    g = summary["gait"]
+    print(
+        f"{model_path}: {summary['episodes']} episodes, return {summary['mean_episode_return']:.1f} "
+        f"(per step {summary['mean_reward_per_step']:.2f}), fall rate {summary['fall_rate']:.2f}, "
+        f"distance {g['distance_m']:.2f} m, speed {g['mean_speed_mps'] or 0.0:.3f} m/s, "
+        f"episode {summary['mean_episode_length_s']:.1f} s"
+    )
+    print(f"wrote {out / 'metrics.json'}")
+    return 0

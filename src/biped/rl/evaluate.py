@@ -1,0 +1,151 @@
+"""Evaluate a trained policy: deterministic episodes on fixed seeds, recorded at the 1 kHz physics rate as
+:class:`~biped.sim.trajectory.Trajectory` objects and measured with the same gait metrics as the spline walk."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from biped.envs import ENV_ID
+from biped.envs.biped_walk import BipedWalkEnv
+from biped.envs.randomization import FrictionRange
+from biped.eval.metrics import gait_metrics
+from biped.rl.algos import load_policy
+from biped.robot.names import N_JOINTS
+from biped.sim.render import DEFAULT_FPS, QposRecorder
+from biped.sim.simulator import Simulator
+from biped.sim.trajectory import Trajectory, TrajectoryRecorder
+
+#: Seed of the first evaluation episode; episode i uses EVAL_SEED + i.
+EVAL_SEED = 2_000_000
+
+
+@dataclass
+class Episode:
+    """One evaluated episode."""
+
+    seed: int
+    ret: float
+    length: int  # control steps
+    fell: bool
+    nonfinite: bool
+    friction: float
+    traj: Trajectory
+    qpos_frames: NDArray[np.float64]  # video frames (only for the episodes asked to film)
+    metrics: dict[str, Any]
+
+
+def run_episode(env: BipedWalkEnv, policy: Any, seed: int, film: bool = False, fps: int = DEFAULT_FPS) -> Episode:
+    """One deterministic episode of ``policy`` (anything with SB3's ``predict``) from ``env.reset(seed=seed)``."""
+    recorder = TrajectoryRecorder()
+    video = QposRecorder(fps)
+    zero_qd = np.zeros(N_JOINTS)
+
+    def hook(sim: Simulator, q_ref: NDArray[np.float64]) -> None:
+        if sim.is_finite():
+            recorder.record(sim, q_ref, zero_qd)
+            if film:
+                video.maybe_record(sim.time, sim.data.qpos)
+
+    obs, info = env.reset(seed=seed)
+    hook(env.sim, env.q_ref)  # the initial state is the first sample
+    env.substep_hook = hook
+    ret, length, done = 0.0, 0, False
+    try:
+        while not done:
+            action, _ = policy.predict(obs, deterministic=True)
+            obs, reward, terminated, truncated, info = env.step(action)
+            ret += float(reward)
+            length += 1
+            done = terminated or truncated
+    finally:
+        env.substep_hook = None
+    fell, nonfinite = bool(info["fell"]), bool(info["nonfinite"])
+    traj = recorder.finish()
+    fall_time = float(traj.t[-1]) if (fell or nonfinite) else None
+    return Episode(
+        seed=seed,
+        ret=ret,
+        length=length,
+        fell=fell,
+        nonfinite=nonfinite,
+        friction=float(info["friction"]),
+        traj=traj,
+        qpos_frames=video.array(env.sim.model.nq),
+        metrics=gait_metrics(traj, env.robot, fall_time=fall_time),
+    )
+
+
+def _mean_of(values: list[Any]) -> Any:
+    """Mean over episodes of a metric: numbers averaged, dicts per key, anything else (None, mixed) → None."""
+    if all(isinstance(v, bool) for v in values):
+        return float(np.mean(values))
+    if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+        return float(np.mean(values))
+    if all(isinstance(v, dict) for v in values):
+        return {k: _mean_of([v.get(k) for v in values]) for k in values[0]}
+    numbers = [v for v in values if isinstance(v, int | float) and not isinstance(v, bool)]
+    return float(np.mean(numbers)) if numbers else None
+
+
+def summarize(episodes: list[Episode], control_dt: float) -> dict[str, Any]:
+    """metrics.json: RL figures (return, reward per step, fall rate) and the mean gait metrics over episodes."""
+    rets = np.array([e.ret for e in episodes])
+    lengths = np.array([e.length for e in episodes])
+    return {
+        "episodes": len(episodes),
+        "mean_episode_return": float(rets.mean()),
+        "std_episode_return": float(rets.std()),
+        "mean_reward_per_step": float(rets.sum() / max(lengths.sum(), 1)),
+        "mean_episode_length_s": float(lengths.mean() * control_dt),
+        "fall_rate": float(np.mean([e.fell or e.nonfinite for e in episodes])),
+        "nonfinite_episodes": int(sum(e.nonfinite for e in episodes)),
+        "gait": _mean_of([e.metrics for e in episodes]),
+        "per_episode": [
+            {
+                "seed": e.seed,
+                "return": e.ret,
+                "length_steps": e.length,
+                "fell": e.fell,
+                "nonfinite": e.nonfinite,
+                "friction": e.friction,
+                "distance_m": e.metrics["distance_m"],
+                "mean_speed_mps": e.metrics["mean_speed_mps"],
+            }
+            for e in episodes
+        ],
+    }
+
+
+def evaluate(
+    model_path: str | Path,
+    episodes: int = 5,
+    friction: FrictionRange | None = None,
+    seed: int = EVAL_SEED,
+    film_first: bool = True,
+) -> tuple[dict[str, Any], list[Episode], BipedWalkEnv]:
+    """Evaluate the policy in ``model_path`` on ``episodes`` seeded episodes in the env it was trained in (with
+    ``friction`` replacing its friction range when given). Returns the summary, the episodes and the env."""
+    model, env_kwargs = load_policy(model_path)
+    if friction is not None:
+        env_kwargs["friction_range"] = friction
+    env = gym.make(ENV_ID, **env_kwargs).unwrapped
+    assert isinstance(env, BipedWalkEnv)
+    eps = [run_episode(env, model, seed + i, film=film_first and i == 0) for i in range(episodes)]
+    summary = {"model": str(model_path), "env": _describe(env_kwargs), **summarize(eps, env.control_dt)}
+    return summary, eps, env
+
+
+def _describe(env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    out = dict(env_kwargs)
+    fr = out.get("friction_range")
+    if isinstance(fr, FrictionRange):
+        out["friction_range"] = [fr.low, fr.high]
+    elif isinstance(fr, tuple):
+        out["friction_range"] = list(fr)
+    return out
