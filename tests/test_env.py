@@ -56,7 +56,7 @@ def test_every_registered_env_makes_steps_and_stays_finite(env_id: str, mount: s
     for a in random_actions(30, seed=1):
         obs, reward, terminated, truncated, _ = env.step(a)
         assert obs.shape == (OBS_SIZE,)
-        assert np.isfinite(obs).all() and np.isfinite(reward)
+        assert np.isfinite(obs).all() and np.isfinite(float(reward))
         assert env.observation_space.contains(obs)
         if terminated or truncated:
             obs, _ = env.reset()
@@ -97,11 +97,10 @@ def test_reward_terms_follow_eq4_with_table3_weights() -> None:
     v = obs[SL["com_vel"]].astype(float)
     roll, pitch, yaw = obs[SL["waist_rpy"]].astype(float)
     vz_prev = float(obs0[SL["com_vel"]][2])
-    tol = {"rel": 1e-5, "abs": 1e-5}
-    assert info["reward_forward"] == pytest.approx(100.0 * v[0], **tol)
-    assert info["reward_lateral"] == pytest.approx(-10.0 * v[1] ** 2, **tol)
-    assert info["reward_vertical"] == pytest.approx(-50.0 * v[2] ** 2, **tol)
-    assert info["reward_orientation"] == pytest.approx(-20.0 * (pitch**2 + roll**2 + yaw**2), **tol)
+    assert info["reward_forward"] == pytest.approx(100.0 * v[0], rel=1e-5, abs=1e-5)
+    assert info["reward_lateral"] == pytest.approx(-10.0 * v[1] ** 2, rel=1e-5, abs=1e-5)
+    assert info["reward_vertical"] == pytest.approx(-50.0 * v[2] ** 2, rel=1e-5, abs=1e-5)
+    assert info["reward_orientation"] == pytest.approx(-20.0 * (pitch**2 + roll**2 + yaw**2), rel=1e-5, abs=1e-5)
     assert info["reward_vertical_accel"] == pytest.approx(-5.0 * abs(v[2] - vz_prev) / 0.02, rel=1e-4, abs=1e-4)
     assert info["reward_control"] == pytest.approx(-0.005 * float(np.sum(a.astype(float) ** 2)))
     assert info["reward_healthy"] == 0.0  # not in the paper: off by default
