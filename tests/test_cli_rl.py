@@ -1,0 +1,108 @@
+"""``biped train`` and ``biped eval`` from the command line: a happy path and bad input (one line, exit 2)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from biped.cli.main import main
+
+TINY_YAML = """\
+algo: ddpg
+timesteps: 200
+env: {episode_duration: 1.0}
+hyper: {learning_starts: 50, buffer_size: 1000, net_arch: [32, 32]}
+checkpoint_freq: 100
+eval_freq: 100
+eval_episodes: 1
+"""
+
+
+def run_cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    out, err = capsys.readouterr()
+    code = exc.value.code
+    return int(code) if isinstance(code, int) else 1, out, err
+
+
+def assert_one_line_error(code: int, err: str, needle: str) -> None:
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "error" in lines[0] and needle in lines[0]
+    assert "Traceback" not in err
+
+
+def test_train_then_eval(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(TINY_YAML)
+    run = tmp_path / "run"
+    code, out, _ = run_cli(["train", "--config", str(cfg), "--seed", "3", "--out", str(run), "--no-progress"], capsys)
+    assert code == 0 and "step_200.zip" in out
+    code, out, _ = run_cli(["train", "--resume", str(run), "--timesteps", "300", "--no-progress"], capsys)
+    assert code == 0 and "step_300.zip" in out
+    ev = tmp_path / "eval"
+    code, out, _ = run_cli(["eval", str(run), "--episodes", "2", "--no-video", "--out", str(ev)], capsys)
+    assert code == 0 and "fall rate" in out
+    metrics = json.loads((ev / "metrics.json").read_text())
+    assert metrics["episodes"] == 2 and "cost_of_transport" in metrics["gait"]
+    assert (ev / "learning_curve.png").is_file() and (ev / "episode_0.npz").is_file()
+    assert not (ev / "episode_0.mp4").exists()
+    code, _, _ = run_cli(
+        ["eval", str(run / "final_model.zip"), "--episodes", "1", "--friction", "0.6:0.6", "--out", str(ev)], capsys
+    )
+    assert code == 0
+    metrics = json.loads((ev / "metrics.json").read_text())
+    assert metrics["per_episode"][0]["friction"] == 0.6
+    assert (ev / "episode_0.mp4").stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["train", "--algo", "ppo", "--out", "X"], "--algo"),
+        (["train", "--timesteps", "-5", "--out", "X"], "--timesteps must be >= 1"),
+        (["train", "--timesteps", "lots", "--out", "X"], "--timesteps must be an integer"),
+        (["train", "--seed", "-1", "--out", "X"], "--seed"),
+        (["train"], "--out DIR is required"),
+        (["train", "--resume", "NOPE"], "not a run folder"),
+        (["train", "--resume", "X", "--algo", "td3"], "--resume DIR takes its config"),
+        (["eval", "NOPE.zip", "--out", "X"], "no such run folder or model file"),
+        (["eval", "JUNK", "--out", "X"], "not a Stable-Baselines3 model zip"),
+        (["eval", "JUNK", "--friction", "2:1", "--out", "X"], "--friction"),
+        (["eval", "JUNK", "--episodes", "0", "--out", "X"], "--episodes must be >= 1"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(
+    argv: list[str], needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "JUNK").write_text("this is not a model")
+    argv = [str(tmp_path / a) if a in ("X", "NOPE", "NOPE.zip", "JUNK") else a for a in argv]
+    code, _, err = run_cli(argv, capsys)
+    assert_one_line_error(code, err, needle)
+    assert not (tmp_path / "X").exists()  # nothing written
+
+
+def test_malformed_config_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    for text, needle in (("hyper: {batch_size: 0}\n", "hyper.batch_size"), ("algo: [\n", "not valid YAML")):
+        cfg = tmp_path / "bad.yaml"
+        cfg.write_text(text)
+        code, _, err = run_cli(["train", "--config", str(cfg), "--out", str(tmp_path / "run")], capsys)
+        assert_one_line_error(code, err, needle)
+        assert not (tmp_path / "run").exists()
+    code, _, err = run_cli(["train", "--config", str(tmp_path / "missing.yaml"), "--out", "x"], capsys)
+    assert_one_line_error(code, err, "no such file")
+
+
+def test_existing_run_folder_is_not_overwritten(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(TINY_YAML.replace("timesteps: 200", "timesteps: 60"))
+    run = tmp_path / "run"
+    assert run_cli(["train", "--config", str(cfg), "--out", str(run), "--no-progress"], capsys)[0] == 0
+    before = (run / "config.yaml").read_text()
+    code, _, err = run_cli(["train", "--config", str(cfg), "--out", str(run)], capsys)
+    assert_one_line_error(code, err, "already holds a run")
+    assert (run / "config.yaml").read_text() == before
