@@ -1,0 +1,161 @@
+"""Run the cubic-spline walk: the gait reference tracked by the per-joint PID at the 1 kHz physics rate.
+
+:func:`run_walk` is a pure run (config in, :class:`WalkResult` out, no files); ``biped walk`` writes the files and
+``biped compare`` reuses it. A run ends early when the robot falls (:func:`fall_reason`) or the physics blows up.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from biped.control.pid import GainsConfig, make_controller
+from biped.eval.metrics import gait_metrics
+from biped.gait.generator import Gait, make_gait
+from biped.gait.params import GaitParams
+from biped.robot.config import RobotConfig
+from biped.robot.mjcf import Mount
+from biped.sim.render import DEFAULT_FPS, QposRecorder
+from biped.sim.simulator import Simulator
+from biped.sim.trajectory import Trajectory, TrajectoryRecorder
+
+#: Fall test: the waist (hip axis) below this share of the commanded hip height, or pitched/rolled more than this.
+FALL_HEIGHT_FRACTION = 0.6
+FALL_TILT_RAD = 1.0
+
+ProgressCallback = Callable[[int], None]
+
+
+@dataclass(frozen=True)
+class WalkResult:
+    """Everything one walk produced; the CLI turns it into files."""
+
+    trajectory: Trajectory
+    metrics: dict[str, Any]
+    qpos_frames: NDArray[np.float64]  # (n_frames, nq) at ``fps``, for the video
+    fps: int
+    gait: Gait
+    fall_time: float | None
+    fall_reason: str | None
+    mount: Mount
+    friction: float
+    feedforward: bool
+
+
+def fall_reason(sim: Simulator, hip_height: float) -> str | None:
+    """Why the robot counts as fallen now (None while it stands): a non-foot ground contact, the waist too low or
+    tilted too far, or a physics blow-up."""
+    if not sim.is_finite():
+        return "physics blew up (NaN/inf state)"
+    if sim.non_foot_ground_contact():
+        return "a body other than a foot touched the ground"
+    z = float(sim.waist_pos()[2])
+    if z < FALL_HEIGHT_FRACTION * hip_height:
+        return f"waist height {z:.3f} m below {FALL_HEIGHT_FRACTION:.0%} of the hip height"
+    roll, pitch, _ = sim.waist_rpy()
+    if max(abs(roll), abs(pitch)) > FALL_TILT_RAD:
+        return f"waist tilted {max(abs(roll), abs(pitch)):.2f} rad (limit {FALL_TILT_RAD} rad)"
+    return None
+
+
+def run_walk(
+    robot: RobotConfig,
+    gait: GaitParams,
+    gains: GainsConfig,
+    *,
+    duration: float = 20.0,
+    friction: float | None = None,
+    mount: Mount = "planar",
+    feedforward: bool = False,
+    seed: int = 0,
+    fps: int = DEFAULT_FPS,
+    record_video: bool = True,
+    progress: ProgressCallback | None = None,
+) -> WalkResult:
+    """Start from standing, walk the gait for ``duration`` seconds of simulated time and measure it.
+
+    ``friction`` overrides the floor's (None: the robot config's); ``feedforward`` adds the inverse-dynamics torque
+    of the reference (``biped.control.feedforward``) to the PID output. ``seed`` is recorded for reproducibility:
+    the run itself is deterministic (no noise is injected). ``progress`` is called with the number of physics steps
+    done since its last call. Raises :class:`biped.errors.GaitError` before simulating if the gait is unreachable.
+    """
+    planned = make_gait(robot, gait, duration)
+    sim = Simulator(robot, mount)
+    if friction is not None:
+        sim.set_friction(friction)
+    first = planned.plan.world_state(0.0)
+    sim.reset(planned.initial_pose(), x=float(first.waist_x[0]), pitch=gait.waist_pitch)
+    dt = sim.dt
+    n_steps = round(duration / dt)
+    t_grid: NDArray[np.float64] = np.arange(n_steps + 1, dtype=float) * dt
+    q_ref_all = planned.reference(t_grid)
+    qd_ref_all = planned.reference(t_grid, 1)
+    tau_ff_all = None
+    if feedforward:
+        from biped.control.feedforward import reference_torques
+
+        tau_ff_all = reference_torques(robot, planned, t_grid)
+    pid = make_controller(gains, robot.effort_limit, dt)
+    rec = TrajectoryRecorder()
+    frames = QposRecorder(fps)
+    rec.record(sim, q_ref_all[0], qd_ref_all[0])
+    if record_video:
+        frames.maybe_record(sim.time, sim.data.qpos)
+    fall_time, reason = None, None
+    chunk = max(1, n_steps // 200)
+    for k in range(n_steps):
+        ff = None if tau_ff_all is None else tau_ff_all[k]
+        torque = pid(q_ref_all[k], sim.joint_pos(), qd_ref_all[k], sim.joint_vel(), ff)
+        sim.step(torque)
+        reason = fall_reason(sim, gait.hip_height)
+        if reason is not None and not sim.is_finite():
+            fall_time = (k + 1) * dt
+            break  # nothing after a blow-up is worth recording
+        rec.record(sim, q_ref_all[k + 1], qd_ref_all[k + 1])
+        if record_video:
+            frames.maybe_record(sim.time, sim.data.qpos)
+        if progress is not None and (k + 1) % chunk == 0:
+            progress(chunk)
+        if reason is not None:
+            fall_time = sim.time
+            break
+    traj = rec.finish()
+    metrics = gait_metrics(
+        traj,
+        robot,
+        fall_time=fall_time,
+        planned_footholds=planned.footholds[planned.footholds[:, 0] <= traj.t[-1]],
+        window=(planned.walking_window[0] - 0.1, planned.walking_window[1] + 0.1),
+    )
+    metrics["fall_reason"] = reason
+    metrics["commanded"] = {
+        "stride_length_m": gait.stride_length,
+        "period_s": gait.period,
+        "speed_mps": gait.speed,
+        "duration_s": duration,
+    }
+    metrics["setup"] = {
+        "mount": mount,
+        "friction": sim.friction,
+        "feedforward": feedforward,
+        "seed": seed,
+        "physics_rate_hz": round(1.0 / dt),
+        "pid_rate_hz": round(1.0 / dt),
+        "cycles": planned.plan.n_cycles + 1,
+    }
+    return WalkResult(
+        trajectory=traj,
+        metrics=metrics,
+        qpos_frames=frames.array(sim.model.nq),
+        fps=fps,
+        gait=planned,
+        fall_time=fall_time,
+        fall_reason=reason,
+        mount=mount,
+        friction=sim.friction,
+        feedforward=feedforward,
+    )
