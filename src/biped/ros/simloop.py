@@ -67,7 +67,6 @@ class SimCore:
         self.gains = gains
         self.pid = PIDController(gains.arrays(), robot.effort_limit, self.sim.dt)
         self.reference: Reference = Hold(q_start)
-        self._ref_now = self.reference.sample(self.sim.time)
         self._lock = threading.Lock()
         self._recorder = TrajectoryRecorder() if record else None
         self.accepted = 0
@@ -116,7 +115,6 @@ class SimCore:
             for _ in range(n):
                 q_ref, qd_ref = self.reference.sample(sim.time)
                 sim.step(self.pid(q_ref, sim.joint_pos(), qd_ref, sim.joint_vel()))
-                self._ref_now = (q_ref, qd_ref)
             if not sim.is_finite():
                 raise SimulationError(f"the simulation became unstable at t = {sim.time:.3f} s (NaN/inf state)")
 
@@ -126,7 +124,7 @@ class SimCore:
         with self._lock:
             sim = self.sim
             mujoco.mj_forward(sim.model, sim.data)
-            q_ref, qd_ref = self._ref_now
+            q_ref, qd_ref = self.reference.sample(sim.time)  # the target at this instant, paired with q
             if self._recorder is not None:
                 self._recorder.record(sim, q_ref, qd_ref)
             return SimState(
