@@ -27,7 +27,7 @@ from biped.sim.trajectory import Trajectory, TrajectoryRecorder
 FALL_HEIGHT_FRACTION = 0.6
 FALL_TILT_RAD = 1.0
 
-ProgressCallback = Callable[[int], None]
+ProgressCallback = Callable[[int], object]
 
 
 @dataclass(frozen=True)
