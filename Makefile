@@ -37,6 +37,7 @@ $(STAMP): pyproject.toml | debs
 demo: install
 	$(BIN)/biped model info
 	$(BIN)/biped model export --urdf $(DEMO_OUT)/biped.urdf --mjcf $(DEMO_OUT)/biped.xml
+	$(BIN)/biped walk --out $(DEMO_OUT)
 
 lint: install
 	$(BIN)/ruff check src tests benchmarks
