@@ -106,3 +106,22 @@ def test_existing_run_folder_is_not_overwritten(tmp_path: Path, capsys: pytest.C
     code, _, err = run_cli(["train", "--config", str(cfg), "--out", str(run)], capsys)
     assert_one_line_error(code, err, "already holds a run")
     assert (run / "config.yaml").read_text() == before
+
+
+def test_compare_spline_walk_and_policy(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(TINY_YAML.replace("timesteps: 200", "timesteps: 60"))
+    run = tmp_path / "run"
+    assert run_cli(["train", "--config", str(cfg), "--out", str(run), "--no-progress"], capsys)[0] == 0
+    out = tmp_path / "cmp"
+    code, text, _ = run_cli(["compare", str(run), "--duration", "4", "--episodes", "1", "--out", str(out)], capsys)
+    assert code == 0 and "| distance | m |" in text
+    result = json.loads((out / "compare.json").read_text())
+    rows = {r["metric"]: r for r in result["table"]}
+    assert rows["fell"]["spline_pid"] == 0.0  # the spline walk does not fall in 4 s
+    assert rows["distance"]["policy"] == pytest.approx(result["policy"]["gait"]["distance_m"])
+    assert (out / "compare.png").stat().st_size > 10_000 and (out / "compare.md").is_file()
+    code, _, err = run_cli(["compare", str(tmp_path / "none.zip"), "--out", str(out)], capsys)
+    assert_one_line_error(code, err, "no such run folder or model file")
+    code, _, err = run_cli(["compare", str(run), "--friction", "-1", "--out", str(out)], capsys)
+    assert_one_line_error(code, err, "--friction")

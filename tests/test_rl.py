@@ -215,3 +215,19 @@ def test_a_file_that_is_not_a_model(tmp_path: Path) -> None:
         read_model_meta(junk)
     with pytest.raises(ModelFileError, match="no such model file"):
         load_policy(tmp_path / "missing.zip")
+
+
+def test_eq4_return_of_a_trajectory_matches_the_env(tmp_path: Path) -> None:
+    from biped.rl.compare import eq4_return
+    from biped.rl.evaluate import run_episode
+
+    run = tmp_path / "run"
+    train(tiny(timesteps=150, eval_freq=1000), run, progress=False)
+    model, env_kwargs = load_policy(run / "final_model.zip")
+    import gymnasium as gym
+
+    env = gym.make("biped/BipedWalk-v0", **env_kwargs).unwrapped
+    ep = run_episode(env, model, seed=4)  # type: ignore[arg-type]
+    ret, steps = eq4_return(ep.traj, env.robot)  # type: ignore[attr-defined]
+    assert steps == ep.length
+    assert ret == pytest.approx(ep.ret, rel=1e-6, abs=1e-6)

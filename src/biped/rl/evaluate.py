@@ -128,10 +128,13 @@ def evaluate(
     friction: FrictionRange | None = None,
     seed: int = EVAL_SEED,
     film_first: bool = True,
+    env_overrides: dict[str, Any] | None = None,
 ) -> tuple[dict[str, Any], list[Episode], BipedWalkEnv]:
     """Evaluate the policy in ``model_path`` on ``episodes`` seeded episodes in the env it was trained in (with
-    ``friction`` replacing its friction range when given). Returns the summary, the episodes and the env."""
+    ``friction`` replacing its friction range when given, and any ``env_overrides`` keywords). Returns the summary,
+    the episodes and the env."""
     model, env_kwargs = load_policy(model_path)
+    env_kwargs.update(env_overrides or {})
     if friction is not None:
         env_kwargs["friction_range"] = friction
     env = gym.make(ENV_ID, **env_kwargs).unwrapped
