@@ -72,6 +72,7 @@ class Listener:
         self.refs: dict[float, np.ndarray] = {}
         self.errors: list[str] = []
         self.tf_children: set[str] = set()
+        self.waist: list[tuple[float, float, float]] = []  # (t, x, z) of world -> waist
 
     def on_state(self, msg: JointState) -> None:
         assert tuple(msg.name) == JOINT_NAMES
@@ -91,7 +92,11 @@ class Listener:
 
     def on_tf(self, msg: TFMessage) -> None:
         with self.cv:
-            self.tf_children.update(t.child_frame_id for t in msg.transforms)
+            for t in msg.transforms:
+                self.tf_children.add(t.child_frame_id)
+                if t.child_frame_id == "waist":
+                    tr = t.transform.translation
+                    self.waist.append((t.header.stamp.to_sec(), tr.x, tr.z))
 
     def wait(self, pred: Callable[[], bool], what: str, timeout: float = TIMEOUT) -> None:
         with self.cv:
@@ -297,6 +302,20 @@ def test_gain_change_through_dynamic_reconfigure(sim: Listener) -> None:
 
 def test_publishes_the_waist_on_tf(sim: Listener) -> None:
     sim.wait(lambda: "waist" in sim.tf_children, "world -> waist on /tf")
+
+
+def test_gait_publisher_walks_the_robot(sim: Listener, ros_env: dict[str, str]) -> None:
+    """``biped ros gait`` streams the spline gait to the sim node, which walks it."""
+    go_to(sim, CROUCH)
+    t0 = sim.now
+    cmd = [sys.executable, "-m", "biped.cli.main", "ros", "gait", "--duration", "3.82"]  # the shortest walk
+    out = subprocess.run(cmd, env={**os.environ, **ros_env}, capture_output=True, text=True, timeout=120, check=False)
+    assert out.returncode == 0, out.stderr
+    assert "trajectory windows covering 3.82 s of gait" in out.stdout
+    with sim.cv:
+        walk = [(t, x, z) for t, x, z in sim.waist if t >= t0]
+    assert walk[-1][1] - walk[0][1] > 0.15  # forward, by about one stride
+    assert min(z for _, _, z in walk) > 0.5  # upright throughout
 
 
 @pytest.mark.skipif(shutil.which("roslaunch") is None, reason="roslaunch not installed")

@@ -13,6 +13,7 @@ from biped.robot.config import RobotConfig
 from biped.robot.names import JOINT_NAMES, N_JOINTS
 from biped.ros.command import CommandError, JointTrajectoryCommand, TrajectoryPoint, validate_command
 from biped.ros.gains_config import PARAM_NAMES, gains_config_type, gains_to_params, params_to_gains
+from biped.ros.gait_stream import StreamConfig, gait_window
 from biped.ros.simloop import CROUCH, SimCore, SimState, run, steps_per_publish
 from biped.ros.tracking import Hold, WaypointReference
 
@@ -221,3 +222,47 @@ def test_gains_config_matches_dynamic_reconfigure_encoding() -> None:
     assert [p.name for p in msg.groups[0].parameters] == list(PARAM_NAMES)
     assert {d.name: d.value for d in msg.dflt.doubles}["knee_kd"] == 10.0
     assert {d.name: d.value for d in msg.max.doubles}["hip_kp"] == 600.0
+
+
+# ----------------------------------------------------------------------------------------------- gait stream
+def _wave(t: ArrayLike, nu: int = 0) -> np.ndarray:
+    """A smooth stand-in for the gait: a 1 Hz squat-and-rise around the crouch."""
+    ta = np.asarray(t, dtype=float)[..., None]
+    amp, w = np.array([-0.1, 0.2, -0.1] * 2), 2 * np.pi
+    if nu == 0:
+        return CROUCH + amp * np.sin(w * ta)
+    return amp * w * np.cos(w * ta)
+
+
+def test_gait_window_timing() -> None:
+    cfg = StreamConfig(horizon=0.5, point_interval=0.05, period=0.2, lead=0.1, transition=1.0)
+    first = gait_window(_wave, gait_t0=11.0, now=10.0, cfg=cfg)
+    assert first.stamp == 11.0  # nothing before gait time 0
+    assert [p.time_from_start for p in first.points] == pytest.approx(np.arange(11) * 0.05)
+    np.testing.assert_allclose(first.points[3].positions, _wave(0.15))
+    np.testing.assert_allclose(first.points[3].velocities, _wave(0.15, 1))
+    later = gait_window(_wave, gait_t0=11.0, now=12.0, cfg=cfg, t_end=1.3)
+    assert later.stamp == pytest.approx(12.1)
+    assert later.stamp + later.points[-1].time_from_start == pytest.approx(12.3)  # clipped at gait time 1.3
+    validate_command(first)
+    validate_command(later)
+    with pytest.raises(ValueError, match="horizon"):
+        StreamConfig(horizon=0.2, period=0.2, lead=0.1)
+
+
+def test_streamed_windows_reproduce_the_gait(core: SimCore) -> None:
+    """Overlapping windows sent every period: the reference the PID tracks is the gait, seamlessly."""
+    cfg = StreamConfig()
+    gait_t0 = core.time + cfg.transition
+    worst = 0.0
+    next_send = core.time
+    while core.time < gait_t0 + 2.0:
+        if core.time >= next_send - 1e-9:
+            core.command(gait_window(_wave, gait_t0, core.time, cfg))
+            next_send = core.time + cfg.period
+        core.step(10)
+        s = core.snapshot()
+        if s.t > gait_t0:
+            worst = max(worst, float(np.abs(s.q_ref - _wave(s.t - gait_t0)).max()))
+    assert worst < 1e-4  # Hermite through 50 Hz samples of position and velocity
+    assert core.accepted == 15 and core.rejected == 0  # one every 0.25 s over 3.5 s, and the first

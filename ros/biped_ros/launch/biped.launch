@@ -13,12 +13,13 @@
   <arg name="duration" default="10" doc="length of the walk, s"/>
   <arg name="realtime_factor" default="1" doc="simulation speed over the wall clock (0: as fast as possible)"/>
   <arg name="rate" default="100" doc="publish rate of the sim node, Hz of simulation time"/>
+  <arg name="bag" default="" doc="if set, biped_sim writes the run as a bag here when it shuts down"/>
   <arg name="biped" default="$(find biped_ros)/scripts/biped" doc="the biped command"/>
 
   <param name="/use_sim_time" value="true"/>
   <param name="robot_description" command="$(arg biped) ros urdf"/>
 
-  <node name="biped_sim" pkg="biped_ros" type="biped" args="ros sim --rate $(arg rate) --realtime-factor $(arg realtime_factor)"
+  <node name="biped_sim" pkg="biped_ros" type="biped" args="ros sim --rate $(arg rate) --realtime-factor $(arg realtime_factor) --bag '$(arg bag)'"
         output="screen" required="true"/>
   <node name="robot_state_publisher" pkg="robot_state_publisher" type="robot_state_publisher"/>
   <node if="$(arg gait)" name="biped_gait" pkg="biped_ros" type="biped" args="ros gait --duration $(arg duration)"

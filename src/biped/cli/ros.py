@@ -21,6 +21,10 @@ def _check_ros_args(args: argparse.Namespace) -> None:
         raise BipedError(f"unexpected argument {bad[0]!r}: only ROS remappings NAME:=VALUE may follow the options")
 
 
+def _optional_path(text: str) -> Path | None:
+    return Path(text) if text else None
+
+
 def _import_ros() -> None:
     try:
         import rospy  # noqa: F401
@@ -48,7 +52,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="stop after this much simulation time (default: run until shutdown)",
     )  # fmt: skip
     sim.add_argument("--all-tf", action="store_true", help="publish every link on /tf (no robot_state_publisher)")
-    sim.add_argument("--bag", type=Path, default=None, metavar="PATH", help="write the run as a bag on exit")
+    sim.add_argument(
+        "--bag", type=_optional_path, default=None, metavar="PATH", help="write the run as a bag on exit ('' = no bag)"
+    )
     _ros_args(sim)
     sim.set_defaults(handler=_sim)
 
