@@ -300,6 +300,19 @@ def test_gain_change_through_dynamic_reconfigure(sim: Listener) -> None:
         client.close()
 
 
+def test_biped_ros_gains_command(ros_env: dict[str, str], sim: Listener) -> None:
+    """``biped ros gains`` shows and sets the live gains (Debian ships neither rqt_reconfigure nor a working
+    dynparam, so this is the command-line tuner)."""
+    env = {**os.environ, **ros_env}
+    base = [sys.executable, "-m", "biped.cli.main", "ros", "gains"]
+    out = subprocess.run([*base, "knee_kd=12.5"], env=env, capture_output=True, text=True, timeout=60, check=False)
+    assert out.returncode == 0, out.stderr
+    assert "knee_kd=12.5" in out.stdout.split() and "hip_kp=60" in out.stdout.split()
+    assert rospy.get_param("/biped_sim/knee_kd") == 12.5
+    out = subprocess.run([*base, "knee_kd=10"], env=env, capture_output=True, text=True, timeout=60, check=False)
+    assert "knee_kd=10" in out.stdout.split()
+
+
 def test_publishes_the_waist_on_tf(sim: Listener) -> None:
     sim.wait(lambda: "waist" in sim.tf_children, "world -> waist on /tf")
 

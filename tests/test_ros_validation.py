@@ -266,3 +266,19 @@ def test_streamed_windows_reproduce_the_gait(core: SimCore) -> None:
             worst = max(worst, float(np.abs(s.q_ref - _wave(s.t - gait_t0)).max()))
     assert worst < 1e-4  # Hermite through 50 Hz samples of position and velocity
     assert core.accepted == 15 and core.rejected == 0  # one every 0.25 s over 3.5 s, and the first
+
+
+def test_gain_changes_from_the_command_line() -> None:
+    from biped.cli.ros import parse_gain_changes
+    from biped.errors import BipedError
+
+    assert parse_gain_changes(["hip_kp=45", "ankle_kd=6.5"]) == {"hip_kp": 45.0, "ankle_kd": 6.5}
+    for bad, message in [
+        ("hip_kq=3", "NAME one of hip_kp"),
+        ("hip_kp", "NAME=VALUE"),
+        ("hip_kp=-1", r"\[0, 600\]"),
+        ("knee_ki=abc", "knee_ki must be a number"),
+        ("kd_kp=nan", "NAME one of"),
+    ]:
+        with pytest.raises(BipedError, match=message):
+            parse_gain_changes([bad])

@@ -69,6 +69,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     _ros_args(gait)
     gait.set_defaults(handler=_gait)
 
+    gains = rsub.add_parser("gains", help="show or set the running sim node's PID gains (dynamic_reconfigure)")
+    gains.add_argument("set", nargs="*", metavar="NAME=VALUE", help="e.g. hip_kp=45 ankle_kd=6; none: just show")
+    gains.add_argument("--node", default="/biped_sim", metavar="NAME", help="node to tune (default /biped_sim)")
+    gains.set_defaults(handler=_gains)
+
     urdf = rsub.add_parser("urdf", help="print the URDF (for a launch file's <param command=...>)")
     add_robot_arg(urdf)
     urdf.set_defaults(handler=_urdf)
@@ -115,6 +120,35 @@ def _gait(args: argparse.Namespace) -> None:
     ref = gait.reference
     sent = run_gait_node(ref, ref.t_end, topic=args.topic or DEFAULT_COMMAND_TOPIC)
     print(f"sent {sent} trajectory windows covering {ref.t_end:.2f} s of gait")
+
+
+def parse_gain_changes(items: list[str]) -> dict[str, float]:
+    """``["hip_kp=45", ...]`` to ``{"hip_kp": 45.0}``, each name a known gain and each value in its range."""
+    from biped.ros.gains_config import GAIN_MAX, PARAM_NAMES
+
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or name not in PARAM_NAMES:
+            raise BipedError(f"expected NAME=VALUE with NAME one of {', '.join(PARAM_NAMES)} (got {item!r})")
+        hi = GAIN_MAX[name.rsplit("_", 1)[1]]
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        if not 0.0 <= value <= hi:
+            raise BipedError(f"{name} must be a number in [0, {hi:g}] (got {text!r})")
+        out[name] = value
+    return out
+
+
+def _gains(args: argparse.Namespace) -> None:
+    changes = parse_gain_changes(args.set)
+    _import_ros()
+    from biped.ros.node import tune_gains
+
+    now = tune_gains(changes, node=args.node)
+    print(" ".join(f"{k}={v:g}" for k, v in now.items()))
 
 
 def _urdf(args: argparse.Namespace) -> None:

@@ -40,7 +40,7 @@ from biped.robot.config import RobotConfig
 from biped.robot.names import JOINT_NAMES
 from biped.ros.command import CommandError, JointTrajectoryCommand, TrajectoryPoint
 from biped.ros.frames import FrameTransform, joint_transforms, waist_transform
-from biped.ros.gains_config import gains_config_type, gains_to_params, params_to_gains
+from biped.ros.gains_config import PARAM_NAMES, gains_config_type, gains_to_params, params_to_gains
 from biped.ros.gait_stream import GaitFunction, StreamConfig, gait_window
 from biped.ros.simloop import SimCore, SimState, run
 
@@ -244,3 +244,21 @@ def run_gait_node(
         sent += 1
         next_send = t + cfg.period
     return sent
+
+
+# ---------------------------------------------------------------------------------------------- live tuning
+def tune_gains(changes: dict[str, float], *, node: str = f"/{SIM_NODE}", timeout: float = 10.0) -> dict[str, float]:
+    """Set some PID gains of a running sim node through dynamic_reconfigure (what rqt_reconfigure does) and return
+    all of them as the node now has them. ``changes`` may be empty (just read)."""
+    from dynamic_reconfigure.client import Client
+
+    rospy.init_node("biped_tune", anonymous=True, disable_signals=True)
+    try:
+        client = Client(node, timeout=timeout)
+    except rospy.ROSException:
+        raise CommandError(f"no dynamic_reconfigure server at {node} within {timeout:g} s: is it running?") from None
+    try:
+        config = client.update_configuration(changes) if changes else client.get_configuration(timeout=timeout)
+        return {name: float(config[name]) for name in PARAM_NAMES}
+    finally:
+        client.close()
