@@ -33,7 +33,7 @@ from biped.sim.trajectory import Trajectory
 
 G = 9.81  # m/s², as in MuJoCo's default gravity
 #: A touchdown needs the foot off the ground for at least this long before, s.
-MIN_AIR_S = 0.05
+MIN_AIR_S = 0.1
 #: Below this forward distance the cost of transport is undefined (null), m.
 MIN_DISTANCE_M = 0.01
 

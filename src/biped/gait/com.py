@@ -20,6 +20,8 @@ from biped.robot.geometry import leg_geometry, waist_geometry
 from biped.robot.names import SIDES
 
 G = 9.81  # m/s², MuJoCo's default gravity
+#: Harmonics kept of the periodic CoM: its coefficients fall below 1e-9 m well before this.
+N_HARMONICS = 128
 
 
 def _rotate(alpha: NDArray[np.float64], vx: float, vz: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -100,6 +102,7 @@ def periodic_com(zmp: ArrayLike, period: float, speed: float, omega: float) -> P
     P[1:] *= 2.0
     if n % 2 == 0:
         P[-1] /= 2.0  # the Nyquist term is not doubled
+    P = P[: N_HARMONICS + 1]
     k = np.arange(P.size)
     X = omega**2 * P / (omega**2 + (2.0 * np.pi * k / period) ** 2)
     return PeriodicCoM(period=period, speed=speed, coef=X.astype(np.complex128))
@@ -161,7 +164,7 @@ def transition_com(
     *,
     p_first: float | None = None,
     p_last: float | None = None,
-    dt: float = 0.01,
+    dt: float = 0.02,
     smooth: float = 2.0,
     label: str = "transition",
 ) -> PiecewiseCoM:

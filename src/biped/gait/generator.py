@@ -25,7 +25,7 @@ from biped.robot.names import N_JOINTS
 #: Spacing of the dense workspace check of the Cartesian plan and of the splines, s.
 CHECK_INTERVAL = 0.005
 #: Rounds of the whole-body ZMP correction of the CoM plan (0: pure LIPM).
-ZMP_ITERATIONS = 3
+ZMP_ITERATIONS = 4
 _FD_STEP = 1e-3  # s, central differences of the planned waist motion
 
 
@@ -86,18 +86,22 @@ def _check_cycle(robot: RobotConfig, gait: GaitParams) -> str | None:
     return None
 
 
+def _replace(gait: GaitParams, **update: float) -> GaitParams:
+    return GaitParams.model_validate({**gait.model_dump(), **update})
+
+
 def check_workspace(robot: RobotConfig, gait: GaitParams) -> None:
     """Raise :class:`GaitError` naming ``stride_length`` (with the longest reachable one) or ``hip_height`` when the
     cycle's foot path leaves the workspace (``check_foot_path``)."""
     problem = _check_cycle(robot, gait)
     if problem is None:
         return
-    tiny = gait.model_copy(update={"stride_length": 0.01})
+    tiny = _replace(gait, stride_length=0.01)
     if _check_cycle(robot, tiny) is None:
         lo, hi = 0.01, gait.stride_length
         for _ in range(14):
             mid = 0.5 * (lo + hi)
-            if _check_cycle(robot, gait.model_copy(update={"stride_length": mid})) is None:
+            if _check_cycle(robot, _replace(gait, stride_length=mid)) is None:
                 lo = mid
             else:
                 hi = mid

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -43,22 +42,22 @@ class GaitParams(StrictModel):
     knee: Literal["forward", "backward"] = "forward"
     """IK knee branch."""
 
-    @cached_property
+    @property
     def step_time(self) -> float:
         """Half a cycle: lift-off of one foot to lift-off of the other, s."""
         return self.period / 2.0
 
-    @cached_property
+    @property
     def double_support_time(self) -> float:
         """One double-support phase, s."""
         return self.period * self.double_support_fraction / 2.0
 
-    @cached_property
+    @property
     def single_support_time(self) -> float:
         """One swing, s."""
         return self.step_time - self.double_support_time
 
-    @cached_property
+    @property
     def speed(self) -> float:
         """Commanded mean forward speed, m/s."""
         return self.stride_length / self.period

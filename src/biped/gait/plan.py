@@ -33,8 +33,9 @@ ZMP_MARGIN = 0.01
 #: Samples per cycle of the planned ZMP for the periodic CoM solution.
 N_FFT = 1024
 #: ZMP interval of the start and stop transitions, s.
-TRANSITION_DT = 0.01
-_WAIST_ITERATIONS = 25
+TRANSITION_DT = 0.02
+_WAIST_ITERATIONS = 20
+_WAIST_TOL = 1e-11  # m
 
 
 @dataclass(frozen=True)
@@ -255,15 +256,29 @@ class WalkPlan:
     def _solve_waist(
         self, fx: NDArray[np.float64], fz: NDArray[np.float64], com_x: NDArray[np.float64]
     ) -> NDArray[np.float64]:
-        """Waist x such that the whole-robot CoM (legs posed by IK) sits at ``com_x``: a fixed-point iteration."""
+        """Waist x such that the whole-robot CoM (legs posed by IK) sits at ``com_x``: secant iterations per
+        sample (the CoM moves about 0.7 m per metre of waist, so plain fixed-point steps would also converge)."""
         g = self.gait
         wz = np.full(com_x.shape, g.hip_height)
         th = np.full(com_x.shape, g.waist_pitch)
-        wx = com_x.copy()
-        for _ in range(_WAIST_ITERATIONS):
+
+        def com_of(wx: NDArray[np.float64]) -> NDArray[np.float64]:
             q = self.joint_angles(fx, fz, wx, wz, th, check=False)
-            cx = com_position(self.robot, wx, wz, th, np.nan_to_num(q))[..., 0]
-            wx = wx + (com_x - cx)
+            out: NDArray[np.float64] = com_position(self.robot, wx, wz, th, np.nan_to_num(q))[..., 0]
+            return out
+
+        wx_old, cx_old = com_x.copy(), com_of(com_x)
+        wx = wx_old + (com_x - cx_old)
+        for _ in range(_WAIST_ITERATIONS):
+            cx = com_of(wx)
+            if np.max(np.abs(cx - com_x)) < _WAIST_TOL:
+                break
+            dw = wx - wx_old
+            with np.errstate(divide="ignore", invalid="ignore"):
+                slope = np.where(np.abs(dw) > 1e-12, (cx - cx_old) / dw, 1.0)
+            slope = np.clip(np.nan_to_num(slope, nan=1.0), 0.3, 1.5)
+            wx_old, cx_old = wx, cx
+            wx = wx + (com_x - cx) / slope
         return wx
 
     def joint_angles(
