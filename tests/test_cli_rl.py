@@ -58,6 +58,15 @@ def test_train_then_eval(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     metrics = json.loads((ev / "metrics.json").read_text())
     assert metrics["per_episode"][0]["friction"] == 0.6
     assert (ev / "episode_0.mp4").stat().st_size > 1000
+    assert (ev / "episode_0_strip.png").read_bytes()[:4] == b"\x89PNG"
+    # the learning curve redrawn from a run folder and from its CSV
+    csv, png = tmp_path / "curve.csv", tmp_path / "curve.png"
+    code, _, _ = run_cli(["curve", str(run), "--bin-steps", "100", "--csv", str(csv), "--out", str(png)], capsys)
+    assert code == 0 and csv.is_file() and png.is_file()
+    png.unlink()
+    assert run_cli(["curve", str(csv), "--out", str(png)], capsys)[0] == 0 and png.is_file()
+    code, _, err = run_cli(["curve", str(tmp_path / "none"), "--out", str(png)], capsys)
+    assert_one_line_error(code, err, "no such run folder or curve CSV")
 
 
 @pytest.mark.parametrize(

@@ -52,6 +52,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=Path("runs/eval"), metavar="DIR")
     p.set_defaults(handler=_eval)
 
+    c = sub.add_parser("curve", help="draw the learning curve (paper Fig. 6) of a run folder or of its saved CSV")
+    c.add_argument("source", type=Path, metavar="RUN_DIR_OR_CSV")
+    c.add_argument("--out", type=Path, required=True, metavar="PNG")
+    c.add_argument("--csv", type=Path, default=None, metavar="CSV", help="also write the binned data (run folder)")
+    c.add_argument("--bin-steps", type=_positive_int("--bin-steps"), default=10_000, metavar="N")
+    c.add_argument("--title", default="DDPG on biped/BipedWalk-v0 (eq. 4 reward)")
+    c.set_defaults(handler=_curve)
+
 
 def _eval(args: argparse.Namespace) -> int:
     from biped.io import write_json
@@ -76,9 +84,11 @@ def _eval(args: argparse.Namespace) -> int:
     first = episodes[0]
     first.traj.save(out / "episode_0.npz")
     if args.video and first.qpos_frames.shape[0] > 0:
+        from biped.rl.evaluate import write_filmstrip
         from biped.sim.render import DEFAULT_FPS, render_video
 
         summary["video"] = str(render_video(env.sim.model, first.qpos_frames, out / "episode_0.mp4", DEFAULT_FPS))
+        summary["filmstrip"] = str(write_filmstrip(env.sim.model, first.qpos_frames, out / "episode_0_strip.png"))
     if args.bag is not None:
         from biped.ros.bag import write_bag
 
@@ -98,4 +108,20 @@ def _eval(args: argparse.Namespace) -> int:
         f"episode {summary['mean_episode_length_s']:.1f} s"
     )
     print(f"wrote {out / 'metrics.json'}")
+    return 0
+
+
+def _curve(args: argparse.Namespace) -> int:
+    from biped.rl.curves import learning_curve, plot_learning_curve, read_curve_csv, write_curve_csv
+
+    src: Path = args.source
+    if src.is_dir():
+        curve = learning_curve(src, bin_steps=args.bin_steps)
+        if args.csv is not None:
+            print(f"wrote {write_curve_csv(curve, args.csv)}")
+    elif src.is_file():
+        curve = read_curve_csv(src)
+    else:
+        raise ConfigError(f"{src}: no such run folder or curve CSV")
+    print(f"wrote {plot_learning_curve(curve, args.out, title=args.title)}")
     return 0

@@ -152,3 +152,36 @@ def _describe(env_kwargs: dict[str, Any]) -> dict[str, Any]:
     elif isinstance(fr, tuple):
         out["friction_range"] = list(fr)
     return out
+
+
+def write_filmstrip(
+    model: Any,
+    qpos_frames: NDArray[np.float64],
+    path: str | Path,
+    n: int = 8,
+    start_s: float = 2.0,
+    step_s: float = 0.1,
+) -> Path:
+    """``n`` frames of the video, ``step_s`` apart from ``start_s`` (or from the start if the episode is shorter),
+    side by side in one PNG: a still picture of the gait."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import image as mpimg
+
+    from biped.io import atomic_write_bytes
+    from biped.sim.render import render_frames
+
+    fps = DEFAULT_FPS
+    stride = max(1, round(step_s * fps))
+    first = round(start_s * fps)
+    if first + stride * (n - 1) >= len(qpos_frames):
+        first = 0
+    idx = [i for i in range(first, first + stride * n, stride) if i < len(qpos_frames)]
+    images = render_frames(model, qpos_frames[idx], size=(240, 320))
+    strip = np.concatenate(images, axis=1)
+    buf = io.BytesIO()
+    mpimg.imsave(buf, strip, format="png")
+    return atomic_write_bytes(path, buf.getvalue())
