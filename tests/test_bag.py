@@ -215,6 +215,17 @@ def test_link_frames_match_dh_kinematics(robot: RobotConfig) -> None:
             np.testing.assert_allclose(p, sole_position(robot, side, q[3 * i : 3 * i + 3]), atol=1e-12)
 
 
+def test_a_run_from_time_zero_is_filed_at_one_nanosecond(run: Trajectory, robot: RobotConfig, tmp_path: Path) -> None:
+    """ROS 1's rosbag refuses index time 0: the first messages go in at 1 ns, their stamps stay 0."""
+    from_zero = Trajectory(**{**run.__dict__, "t": run.t - run.t[0]})
+    for name in ("zero.bag", "zero"):
+        msgs = read_bag(write_bag(from_zero, robot, tmp_path / name))
+        for topic in (TOPIC_ROBOT_DESCRIPTION, TOPIC_TF_STATIC, TOPIC_JOINT_STATES):
+            assert msgs[topic][0][0] == 1, topic
+        assert stamp_ns(msgs[TOPIC_JOINT_STATES][0][1].header) == 0
+        assert msgs[TOPIC_JOINT_STATES][1][0] == 10_000_000
+
+
 def test_full_rate_keeps_every_sample(run: Trajectory, robot: RobotConfig, tmp_path: Path) -> None:
     path = write_bag(run.slice(0, 40), robot, tmp_path / "full.bag", rate_hz=None)
     assert len(read_bag(path)[TOPIC_JOINT_STATES]) == 40

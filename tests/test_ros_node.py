@@ -331,6 +331,57 @@ def test_gait_publisher_walks_the_robot(sim: Listener, ros_env: dict[str, str]) 
     assert min(z for _, _, z in walk) > 0.5  # upright throughout
 
 
+@pytest.mark.skipif(shutil.which("rosbag") is None, reason="rosbag not installed")
+def test_rosbag_play_replays_a_written_bag(ros_env: dict[str, str], sim: Listener, robot: Any, tmp_path: Path) -> None:
+    """ROS 1's own ``rosbag play`` republishes a bag from :func:`write_bag`, the latched URDF included; topics are
+    remapped away from the live sim's."""
+    from biped.robot.urdf import to_urdf
+    from biped.ros.bag import write_bag
+    from biped.sim.trajectory import Trajectory
+
+    n = 30
+    z = np.zeros((n, 6))
+    traj = Trajectory(
+        t=np.linspace(0.0, 0.29, n), q=z + CROUCH, qd=z, q_ref=z + CROUCH, qd_ref=z, torque=z,
+        waist_pos=np.tile([0.0, 0.0, 0.6], (n, 1)), waist_quat=np.tile([1.0, 0, 0, 0], (n, 1)),
+        com=np.tile([0.0, 0.0, 0.5], (n, 1)), com_vel=np.zeros((n, 3)), foot_force=np.full((n, 2), 19.0),
+        contact=np.ones((n, 2), bool), sole_pos=np.zeros((n, 2, 3)),
+    )  # fmt: skip
+    bag = write_bag(traj, robot, tmp_path / "replay.bag")
+    got: dict[str, list[Any]] = {"desc": [], "com": []}
+    cv = threading.Condition()
+
+    def keep(key: str) -> Callable[[Any], None]:
+        def cb(msg: Any) -> None:
+            with cv:
+                got[key].append(msg)
+                cv.notify_all()
+
+        return cb
+
+    from geometry_msgs.msg import PointStamped
+    from std_msgs.msg import String
+
+    subs = [
+        rospy.Subscriber("/replay/robot_description", String, keep("desc")),
+        rospy.Subscriber("/replay/com", PointStamped, keep("com")),
+    ]
+    play = ["rosbag", "play", "-q", "--wait-for-subscribers", str(bag), "--topics", "/robot_description", "/com"]
+    out = subprocess.run(
+        [*play, "/robot_description:=/replay/robot_description", "/com:=/replay/com"],
+        env={**os.environ, **ros_env}, capture_output=True, text=True, timeout=60, check=False,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert "invalid time" not in out.stderr, out.stderr
+    with cv:
+        cv.wait_for(lambda: len(got["com"]) == n and got["desc"], timeout=TIMEOUT)
+    for s in subs:
+        s.unregister()
+    assert got["desc"][0].data == to_urdf(robot)
+    assert len(got["com"]) == n
+    assert got["com"][0].header.stamp.to_sec() == 0.0 and got["com"][-1].point.z == 0.5
+
+
 @pytest.mark.skipif(shutil.which("roslaunch") is None, reason="roslaunch not installed")
 def test_launch_file_lists_its_nodes() -> None:
     """The launch file parses and starts the sim, the gait publisher and robot_state_publisher."""

@@ -17,7 +17,8 @@ topic                  type                               content
 
 "Latched" is ROS 1 ``latching=1`` and ROS 2 ``transient_local`` durability, so late subscribers (RViz, Foxglove)
 still get the URDF and the static frames. The link transforms come from the URDF's own joint origins
-(:mod:`biped.ros.frames`), so RViz and Foxglove draw the same robot whether or not robot_state_publisher runs.
+(:mod:`biped.ros.frames`), so RViz and Foxglove draw the same robot whether or not robot_state_publisher runs. A
+message stamped at simulation time 0 is filed at 1 ns in the bag (:func:`bag_time`).
 """
 
 from __future__ import annotations
@@ -143,6 +144,12 @@ def downsample_indices(t: ArrayLike, rate_hz: float | None) -> NDArray[np.intp]:
     bins = np.floor((t - t[0]) * rate_hz + 1e-9).astype(np.int64)
     keep = np.concatenate([[True], bins[1:] != bins[:-1]])
     return np.flatnonzero(keep)
+
+
+def bag_time(ns: int) -> int:
+    """The time a message is filed under in the bag: its stamp, but at least 1 ns, because ROS 1's rosbag refuses
+    index time 0 (``ros::TIME_MIN``) and a run starts at simulation time 0. Header stamps stay exact."""
+    return max(ns, 1)
 
 
 def link_transforms(robot: RobotConfig, traj: Trajectory, i: int) -> list[FrameTransform]:
@@ -271,7 +278,7 @@ def _write_ros1(path: Path, traj: Trajectory, robot: RobotConfig, rate_hz: float
             for topic, msgtype in TOPICS.items()
         }
         for topic, ns, msg in _bag_messages(traj, robot, m, rate_hz):
-            writer.write(conns[topic], ns, m.serialize(msg, TOPICS[topic]))
+            writer.write(conns[topic], bag_time(ns), m.serialize(msg, TOPICS[topic]))
 
 
 def _write_ros2(path: Path, traj: Trajectory, robot: RobotConfig, rate_hz: float | None) -> None:
@@ -287,7 +294,7 @@ def _write_ros2(path: Path, traj: Trajectory, robot: RobotConfig, rate_hz: float
             for topic, msgtype in TOPICS.items()
         }
         for topic, ns, msg in _bag_messages(traj, robot, m, rate_hz):
-            writer.write(conns[topic], ns, m.serialize(msg, TOPICS[topic]))
+            writer.write(conns[topic], bag_time(ns), m.serialize(msg, TOPICS[topic]))
 
 
 def write_bag(
