@@ -231,3 +231,13 @@ def test_eq4_return_of_a_trajectory_matches_the_env(tmp_path: Path) -> None:
     ret, steps = eq4_return(ep.traj, env.robot)  # type: ignore[attr-defined]
     assert steps == ep.length
     assert ret == pytest.approx(ep.ret, rel=1e-6, abs=1e-6)
+
+
+def test_the_shipped_policy_loads_and_stands_up_to_its_first_seconds() -> None:
+    from biped.cli.evaluate import DEFAULT_MODEL
+
+    algo, env_kwargs = read_model_meta(DEFAULT_MODEL)
+    assert algo == "ddpg" and env_kwargs["action_mode"] == "position" and env_kwargs["mount"] == "planar"
+    assert env_kwargs["forward_weight"] == 100.0 and env_kwargs["healthy_reward"] == 0.0  # the paper's reward
+    summary, _, _ = evaluate(DEFAULT_MODEL, episodes=1, film_first=False, env_overrides={"episode_duration": 2.0})
+    assert summary["fall_rate"] == 0.0 and summary["gait"]["distance_m"] > 0.5
