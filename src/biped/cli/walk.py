@@ -150,12 +150,16 @@ def _walk(args: argparse.Namespace) -> int:
         plot_com_zmp(result.gait, result.trajectory, robot, out / "com_zmp.png"),
     ]
     if args.video and len(result.qpos_frames):
+        from tqdm import tqdm
+
         from biped.robot.mjcf import build_model
         from biped.sim.render import render_video
 
-        print(f"rendering {len(result.qpos_frames)} frames ...", file=sys.stderr)
         model = build_model(robot, args.mount)
-        written.append(render_video(model, result.qpos_frames, out / "walk.mp4", fps=result.fps))
+        with tqdm(total=len(result.qpos_frames), desc="rendering", unit="frame", file=sys.stderr) as frames:
+            written.append(
+                render_video(model, result.qpos_frames, out / "walk.mp4", fps=result.fps, progress=frames.update)
+            )
     if args.bag is not None:
         from biped.ros.bag import write_bag
 

@@ -12,6 +12,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import imageio_ffmpeg
@@ -21,7 +22,7 @@ from numpy.typing import NDArray
 
 #: The video frame rate the walk runner samples ``qpos`` at, frames/s.
 DEFAULT_FPS = 30
-DEFAULT_SIZE = (480, 640)  # (height, width) in pixels; the model's offscreen buffer is 720 x 1280
+DEFAULT_SIZE = (360, 640)  # (height, width) in pixels, multiples of 8; the offscreen buffer is 720 x 1280
 
 
 class QposRecorder:
@@ -70,8 +71,12 @@ def render_video(
     fps: int = DEFAULT_FPS,
     camera: str | int = "side",
     size: tuple[int, int] = DEFAULT_SIZE,
+    progress: Callable[[int], object] | None = None,
 ) -> Path:
-    """Render ``qpos_frames`` (``[n_frames, model.nq]``, one per video frame) to an H.264 MP4 at ``path``."""
+    """Render ``qpos_frames`` (``[n_frames, model.nq]``, one per video frame) to an H.264 MP4 at ``path``.
+
+    ``progress`` is called with 1 after each frame. Height and width should be multiples of 8.
+    """
     frames = np.asarray(qpos_frames, dtype=float)
     if frames.ndim != 2 or frames.shape[1] != model.nq:
         raise ValueError(f"qpos_frames must have shape [n, {model.nq}] (got {frames.shape})")
@@ -86,7 +91,7 @@ def render_video(
     data = mujoco.MjData(model)
     try:
         writer = imageio_ffmpeg.write_frames(
-            tmp, (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=16
+            tmp, (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=8
         )
         writer.send(None)  # start the generator
         with mujoco.Renderer(model, height=height, width=width) as renderer:
@@ -95,6 +100,8 @@ def render_video(
                 mujoco.mj_forward(model, data)
                 renderer.update_scene(data, camera=camera)
                 writer.send(np.ascontiguousarray(renderer.render()))
+                if progress is not None:
+                    progress(1)
         writer.close()
         os.replace(tmp, out)
     except BaseException:
