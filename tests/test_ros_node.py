@@ -27,7 +27,7 @@ from biped.robot.names import JOINT_NAMES
 rospy = pytest.importorskip("rospy", reason="Debian ROS 1 (python3-rospy) not importable")
 pytestmark = pytest.mark.ros
 
-from dynamic_reconfigure.client import Client  # noqa: E402
+Client = pytest.importorskip("dynamic_reconfigure.client", reason="python3-dynamic-reconfigure missing").Client
 from rosgraph_msgs.msg import Log  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from tf2_msgs.msg import TFMessage  # noqa: E402

@@ -282,3 +282,27 @@ def test_gain_changes_from_the_command_line() -> None:
     ]:
         with pytest.raises(BipedError, match=message):
             parse_gain_changes([bad])
+
+
+def test_cli_without_a_master_is_a_one_line_error(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("rosgraph")
+    import socket
+
+    from biped.cli.main import main
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    monkeypatch.setenv("ROS_MASTER_URI", f"http://127.0.0.1:{port}")
+    for argv in (["ros", "sim", "--duration", "1"], ["ros", "gains", "hip_kp=50"]):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "no ROS master at" in err
+    with pytest.raises(SystemExit) as exc:
+        main(["ros", "sim", "stray"])
+    assert exc.value.code == 2
+    assert "only ROS remappings NAME:=VALUE" in capsys.readouterr().err

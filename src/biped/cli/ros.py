@@ -26,10 +26,14 @@ def _optional_path(text: str) -> Path | None:
 
 
 def _import_ros() -> None:
+    """ROS 1 importable and a master reachable, or a one-line error (rospy would otherwise wait forever)."""
     try:
+        import rosgraph
         import rospy  # noqa: F401
     except ImportError as err:
         raise BipedError(f"ROS 1 (rospy) is not importable: {err}; run `make install` (Debian ROS packages)") from None
+    if not rosgraph.is_master_online():
+        raise BipedError(f"no ROS master at {rosgraph.get_master_uri()}: start `roscore` (or use roslaunch) first")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
