@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import os
 from pathlib import Path
 from typing import Any
 
@@ -274,3 +275,24 @@ def test_ros1_rosbag_reads_it(run: Trajectory, robot: RobotConfig, tmp_path: Pat
         (_, js, t), *_ = b.read_messages(topics=[TOPIC_JOINT_STATES])
         assert tuple(js.name) == names.JOINT_NAMES
         assert js.header.stamp.to_nsec() == t.to_nsec() == round(run.t[0] * 1e9)
+
+
+def test_a_failed_swap_puts_the_old_ros2_bag_back(
+    run: Trajectory, robot: RobotConfig, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import biped.ros.bag as bagmod
+
+    path = write_bag(run.slice(0, 30), robot, tmp_path / "keep")
+    before = {p.name: p.read_bytes() for p in path.iterdir()}
+    real = os.replace
+
+    def flaky(src: Any, dst: Any) -> None:
+        if Path(dst) == path and Path(src).name == "keep":  # the new bag (staging/keep) moving into place
+            raise OSError("disk full")
+        real(src, dst)
+
+    monkeypatch.setattr(bagmod.os, "replace", flaky)
+    with pytest.raises(OSError, match="disk full"):
+        write_bag(run.slice(0, 20), robot, path)
+    assert {p.name: p.read_bytes() for p in path.iterdir()} == before
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]

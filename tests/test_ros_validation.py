@@ -122,6 +122,9 @@ def test_stamped_points_in_the_past_are_dropped_or_rejected() -> None:
     np.testing.assert_allclose(ref.sample(5.0)[0], 2.0)
     with pytest.raises(CommandError, match="lie in the past"):
         WaypointReference(v, now=5.5, q_now=np.zeros(6), qd_now=np.zeros(6))
+    wall = validate_command(JointTrajectoryCommand(JOINT_NAMES, [point(np.ones(6), 0.5)], 1.7e9))  # a wall clock
+    with pytest.raises(CommandError, match="ahead of simulation time"):
+        WaypointReference(wall, now=12.0, q_now=np.zeros(6), qd_now=np.zeros(6))
 
 
 # ----------------------------------------------------------------------------------------------- sim core

@@ -332,7 +332,12 @@ def write_bag(
             old = staging / ".replaced"
             if target.exists():
                 os.replace(target, old)
-            os.replace(built, target)
+            try:
+                os.replace(built, target)
+            except BaseException:
+                if old.exists():  # put the previous bag back before the staging folder goes
+                    os.replace(old, target)
+                raise
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return target

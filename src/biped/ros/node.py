@@ -141,6 +141,13 @@ class SimNode:
         return config
 
     def publish(self, s: SimState) -> None:
+        try:
+            self._publish(s)
+        except rospy.ROSException:
+            if not rospy.is_shutdown():  # publishers close during shutdown; anything else is real
+                raise
+
+    def _publish(self, s: SimState) -> None:
         stamp = rospy.Time.from_sec(s.t)
         self.pub_clock.publish(Clock(clock=stamp))
         self.pub_js.publish(_joint_state(stamp, s.q, s.qd, s.effort))

@@ -17,6 +17,8 @@ from scipy.interpolate import CubicHermiteSpline, make_interp_spline
 from biped.ros.command import CommandError, ValidTrajectory
 
 Sample = tuple[NDArray[np.float64], NDArray[np.float64]]
+#: A command may start at most this far in the future; more is a wall-clock stamp sent to a simulation-time node.
+MAX_LEAD_S = 3600.0
 
 
 class Reference(Protocol):
@@ -42,6 +44,11 @@ class WaypointReference:
         if len(traj) == 0:
             raise ValueError("an empty trajectory means hold; use Hold")
         start = traj.stamp if traj.stamp > 0 else now
+        if start - now > MAX_LEAD_S:
+            raise CommandError(
+                f"header.stamp {traj.stamp:.3f} s is {start - now:.0f} s ahead of simulation time {now:.3f} s: "
+                "stamp 0 to start now, or stamp in simulation time (use_sim_time, /clock)"
+            )
         t_abs = start + traj.times
         keep = t_abs > now
         if not keep.any():
