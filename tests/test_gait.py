@@ -107,6 +107,9 @@ def test_plan_keeps_the_zmp_on_the_feet_and_the_swing_foot_up(gait: Gait, robot:
     toe = np.where(down, st.foot_x + d.foot_length - d.heel_length, -np.inf).max(axis=1)
     assert np.all((st.zmp >= heel) & (st.zmp <= toe))
     assert np.max(st.foot_z) == pytest.approx(load_gait().step_height)
+    # before the walk the robot stands still where it starts (finite differences at t = 0 look there)
+    before = plan.world_state(np.array([-0.01, 0.0]))
+    np.testing.assert_allclose(before.waist_x[0], before.waist_x[1], atol=1e-9)
     # footholds: half step, full strides, half step back beside the other foot
     left = plan.footholds[plan.footholds[:, 1] == 0, 2]
     right = plan.footholds[plan.footholds[:, 1] == 1, 2]

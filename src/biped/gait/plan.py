@@ -342,6 +342,8 @@ class WalkPlan:
                 zmp[inside] = piece.p[k] + d
         after = ta > self.t_end
         cx[after], zmp[after] = self.x_final, self.x_final
+        before = ta < 0.0  # standing still before the walk begins
+        cx[before], zmp[before] = self.start_com.x[0], self.start_com.x[0]
         return self._state(ta, fx, fz, (cx,), zmp)
 
 
