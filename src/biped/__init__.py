@@ -5,4 +5,5 @@ from __future__ import annotations
 __version__ = "0.1.0"
 __all__ = ["__version__"]
 
+# Importing the package registers biped/BipedWalk-v0 with Gymnasium.
 from biped import envs as envs
