@@ -241,3 +241,14 @@ def test_the_shipped_policy_loads_and_stands_up_to_its_first_seconds() -> None:
     assert env_kwargs["forward_weight"] == 100.0 and env_kwargs["healthy_reward"] == 0.0  # the paper's reward
     summary, _, _ = evaluate(DEFAULT_MODEL, episodes=1, film_first=False, env_overrides={"episode_duration": 2.0})
     assert summary["fall_rate"] == 0.0 and summary["gait"]["distance_m"] > 0.5
+
+
+def test_resume_refuses_a_run_that_is_still_training(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    train(tiny(timesteps=120, eval_freq=1000), run, progress=False)
+    info = json.loads((run / "run.json").read_text())
+    info["status"] = "running"
+    info["sessions"][-1]["pid"] = os.getppid()  # a live process that is not this one
+    (run / "run.json").write_text(json.dumps(info))
+    with pytest.raises(RunDirError, match="is being trained by process"):
+        resume(run, progress=False)

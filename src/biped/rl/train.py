@@ -179,6 +179,7 @@ def resume(out: str | Path, timesteps: int | None = None, progress: bool = True)
     out = Path(out)
     if not (out / CONFIG_FILE).is_file():
         raise RunDirError(f"{out}: not a run folder (no {CONFIG_FILE})")
+    _refuse_if_running(out)
     cfg = load_train_config(out / CONFIG_FILE)
     if timesteps is not None:
         cfg = cfg.model_copy(update={"timesteps": timesteps})
@@ -195,6 +196,24 @@ def resume(out: str | Path, timesteps: int | None = None, progress: bool = True)
     tag_model(model, cfg.algo, cfg.env.env_kwargs())
     log = _RunLog(out, cfg)
     return _learn(model, cfg, out, log, progress)
+
+
+def _refuse_if_running(out: Path) -> None:
+    """Two processes must never train into the same folder: refuse while run.json names a live process."""
+    path = out / RUN_FILE
+    if not path.is_file():
+        return
+    info = json.loads(path.read_text())
+    pid = info.get("sessions", [{}])[-1].get("pid")
+    if info.get("status") != "running" or not isinstance(pid, int) or pid == os.getpid():
+        return
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return  # the process died without updating run.json (killed, crashed): resuming is right
+    except PermissionError:
+        pass
+    raise RunDirError(f"{out} is being trained by process {pid}; stop it first (kill -TERM {pid} saves a checkpoint)")
 
 
 def best_model_in(out: str | Path) -> Path:
