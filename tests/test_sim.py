@@ -53,6 +53,18 @@ def test_fall_and_blow_up_are_detected(robot: RobotConfig) -> None:
     assert not sim.is_finite()
 
 
+def test_poses_after_a_step_match_the_new_state(robot: RobotConfig) -> None:
+    sim = Simulator(robot)
+    sim.reset(CROUCH)
+    for _ in range(50):
+        sim.step(np.full(6, 2.0))
+    soles, com, waist = sim.sole_positions(), sim.com_pos(), sim.waist_pos()
+    sim.forward()  # a full forward pass of the same state must change nothing
+    np.testing.assert_allclose(sim.sole_positions(), soles, atol=1e-12)
+    np.testing.assert_allclose(sim.com_pos(), com, atol=1e-12)
+    np.testing.assert_allclose(sim.waist_pos(), waist, atol=1e-12)
+
+
 def test_recorder_roundtrip(robot: RobotConfig, tmp_path: object) -> None:
     sim = Simulator(robot)
     sim.reset(CROUCH)

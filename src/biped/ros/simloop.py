@@ -13,7 +13,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -119,11 +118,10 @@ class SimCore:
                 raise SimulationError(f"the simulation became unstable at t = {sim.time:.3f} s (NaN/inf state)")
 
     def snapshot(self) -> SimState:
-        """The current state, with body poses refreshed to the current ``qpos`` (``mj_step`` leaves them one step
-        behind); records it too when recording."""
+        """The current state (``Simulator.step`` leaves body poses in step with ``qpos``); records it too when
+        recording."""
         with self._lock:
             sim = self.sim
-            mujoco.mj_forward(sim.model, sim.data)
             q_ref, qd_ref = self.reference.sample(sim.time)  # the target at this instant, paired with q
             if self._recorder is not None:
                 self._recorder.record(sim, q_ref, qd_ref)

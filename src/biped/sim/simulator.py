@@ -181,8 +181,20 @@ class Simulator:
             self.data.qpos[3:7] = [np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0]
         mujoco.mj_forward(self.model, self.data)
 
+    def forward(self) -> None:
+        """Recompute every derived quantity after editing ``data.qpos``/``qvel`` by hand."""
+        mujoco.mj_forward(self.model, self.data)
+
     def step(self, torque: ArrayLike, n: int = 1) -> None:
-        """Apply joint torques (clipped to the actuator limits by MuJoCo) for ``n`` physics steps."""
+        """Apply joint torques (clipped to the actuator limits by MuJoCo) for ``n`` physics steps.
+
+        Each step is ``mj_step2`` (actuation, constraint forces, integration) followed by ``mj_step1`` (kinematics,
+        contacts, position and velocity sensors of the new state): the same physics and cost as ``mj_step``, but
+        afterwards body and site poses, the CoM and the contacts describe the *new* state, matching ``qpos``
+        (after a plain ``mj_step`` they lag it by one step). The touch sensors, computed with the forces, describe
+        the step just taken. Requires a forwarded state, which :meth:`reset` and :meth:`forward` leave.
+        """
         self.data.ctrl[:] = torque
         for _ in range(n):
-            mujoco.mj_step(self.model, self.data)
+            mujoco.mj_step2(self.model, self.data)
+            mujoco.mj_step1(self.model, self.data)
