@@ -160,7 +160,7 @@ def plot_comparison(result: dict[str, Any], path: str | Path) -> Path:
     fig, axes = plt.subplots(int(np.ceil(len(rows) / cols)), cols, figsize=(10, 9.5), layout="constrained")
     for ax, row in zip(axes.flat, rows, strict=False):
         vals = [np.nan if row[k] is None else row[k] for k in ("spline_pid", "policy")]
-        ax.bar(["spline+PID", "policy"], vals, color=["tab:blue", "tab:orange"])
+        ax.bar(["spline+PID", "policy"], np.nan_to_num(vals), color=["tab:blue", "tab:orange"])
         ax.set_title(f"{row['metric']} [{row['unit']}]", fontsize=9)
         for x, v in enumerate(vals):
             ax.text(
