@@ -163,7 +163,7 @@ def write_filmstrip(
     step_s: float = 0.1,
 ) -> Path:
     """``n`` frames of the video, ``step_s`` apart from ``start_s`` (or from the start if the episode is shorter),
-    side by side in one PNG: a still picture of the gait."""
+    in rows of four in one PNG: a still picture of the gait."""
     import io
 
     import matplotlib
@@ -180,8 +180,13 @@ def write_filmstrip(
     if first + stride * (n - 1) >= len(qpos_frames):
         first = 0
     idx = [i for i in range(first, first + stride * n, stride) if i < len(qpos_frames)]
-    images = render_frames(model, qpos_frames[idx], size=(240, 320))
-    strip = np.concatenate(images, axis=1)
+    h, w = 360, 480
+    images = render_frames(model, qpos_frames[idx], size=(h, w))
+    # the tracking camera keeps the robot in the middle band: crop the sky and the near floor
+    crops = [im[int(0.2 * h) : int(0.85 * h), int(0.2 * w) : int(0.8 * w)] for im in images]
+    crops += [np.zeros_like(crops[0])] * (-len(crops) % 4)
+    rows = [np.concatenate(crops[i : i + 4], axis=1) for i in range(0, len(crops), 4)]
+    strip = np.concatenate(rows, axis=0)
     buf = io.BytesIO()
     mpimg.imsave(buf, strip, format="png")
     return atomic_write_bytes(path, buf.getvalue())
