@@ -28,7 +28,10 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="biped", description=__doc__.splitlines()[0] if __doc__ else None)
+    parser = OneLineParser(
+        prog="biped",
+        description="A 6-DoF planar biped: robot model, spline + PID walking, DDPG training, evaluation and ROS.",
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     for module in COMMAND_MODULES:
         importlib.import_module(f"biped.cli.{module}").register(sub)
