@@ -42,3 +42,19 @@ def bounded_float(name: str, lo: float | None = None, hi: float | None = None, l
 
     parse.__name__ = name
     return parse  # type: ignore[return-value]
+
+
+def positive_int(name: str) -> type[int]:
+    """An argparse ``type=`` that accepts an integer >= 1 and names the flag in its error."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer (got {text!r})") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1 (got {text})")
+        return value
+
+    parse.__name__ = name
+    return parse  # type: ignore[return-value]

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from biped.cli.common import add_robot_arg, bounded_float, robot_from
-from biped.cli.evaluate import DEFAULT_MODEL, _positive_int
+from biped.cli.common import add_robot_arg, bounded_float, positive_int, robot_from
+from biped.cli.evaluate import DEFAULT_MODEL
 from biped.errors import ConfigError
 
 
@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--friction", type=bounded_float("--friction", 0.0, 5.0), default=0.75, metavar="MU")
     p.add_argument("--duration", type=bounded_float("--duration", 0.0, 120.0), default=20.0, metavar="S")
-    p.add_argument("--episodes", type=_positive_int("--episodes"), default=3, metavar="N")
+    p.add_argument("--episodes", type=positive_int("--episodes"), default=3, metavar="N")
     p.add_argument("--out", type=Path, default=Path("runs/compare"), metavar="DIR")
     add_robot_arg(p)
     p.set_defaults(handler=_compare)

@@ -6,23 +6,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from biped.cli.common import positive_int
 from biped.errors import ConfigError
 
 DEFAULT_MODEL = Path(__file__).resolve().parents[3] / "models" / "ddpg_paper.zip"
-
-
-def _positive_int(name: str) -> type[int]:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer (got {text!r})") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 1 (got {text})")
-        return value
-
-    parse.__name__ = name
-    return parse  # type: ignore[return-value]
 
 
 def _friction(text: str) -> object:
@@ -44,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="DIR_OR_MODEL",
         help="a run folder (its best model) or a policy zip (default: models/ddpg_paper.zip)",
     )
-    p.add_argument("--episodes", type=_positive_int("--episodes"), default=5, metavar="N")
+    p.add_argument("--episodes", type=positive_int("--episodes"), default=5, metavar="N")
     p.add_argument("--friction", type=_friction, default=None, metavar="LO:HI", help="floor friction range")
     p.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the first episode")
     p.add_argument("--video", action=argparse.BooleanOptionalAction, default=True, help="MP4 of the first episode")
@@ -56,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("source", type=Path, metavar="RUN_DIR_OR_CSV")
     c.add_argument("--out", type=Path, required=True, metavar="PNG")
     c.add_argument("--csv", type=Path, default=None, metavar="CSV", help="also write the binned data (run folder)")
-    c.add_argument("--bin-steps", type=_positive_int("--bin-steps"), default=10_000, metavar="N")
+    c.add_argument("--bin-steps", type=positive_int("--bin-steps"), default=10_000, metavar="N")
     c.add_argument("--title", default="DDPG on biped/BipedWalk-v0 (eq. 4 reward)")
     c.set_defaults(handler=_curve)
 

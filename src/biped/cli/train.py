@@ -5,21 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from biped.cli.common import positive_int
 from biped.errors import ConfigError
-
-
-def _nonneg_int(name: str) -> type[int]:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer (got {text!r})") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 1 (got {text})")
-        return value
-
-    parse.__name__ = name
-    return parse  # type: ignore[return-value]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,7 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train the RL walking policy (DDPG as in the paper, or TD3/SAC)")
     p.add_argument("--algo", choices=ALGOS, default=None, help="algorithm (default: the config's; ddpg)")
     p.add_argument("--config", type=Path, metavar="FILE", help="training config YAML (default: configs/<algo>.yaml)")
-    p.add_argument("--timesteps", type=_nonneg_int("--timesteps"), metavar="N", help="total env steps")
+    p.add_argument("--timesteps", type=positive_int("--timesteps"), metavar="N", help="total env steps")
     p.add_argument("--seed", type=int, metavar="S", help="random seed (default: the config's)")
     p.add_argument("--out", type=Path, metavar="DIR", help="run folder to create")
     p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its newest checkpoint")

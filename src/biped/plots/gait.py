@@ -13,6 +13,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from biped.gait.generator import Gait
+from biped.plots import save_figure
 from biped.robot.config import RobotConfig
 from biped.robot.names import JOINT_KINDS, JOINT_NAMES, SIDES
 from biped.sim.trajectory import Trajectory
@@ -21,11 +22,7 @@ _SIDE_STYLE = {"left": "tab:blue", "right": "tab:red"}
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=120, bbox_inches="tight")
 
 
 def plot_spline_cycle(gait: Gait, path: str | Path) -> Path:

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 
 from biped.kinematics.ik import planar_fk
 from biped.kinematics.workspace import Workspace, joint_space_boundary
+from biped.plots import save_figure
 from biped.robot.config import RobotConfig
 
 
@@ -30,8 +31,4 @@ def plot_workspace(robot: RobotConfig, ws: Workspace, path: str | Path) -> Path:
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=120, bbox_inches="tight")

@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from biped.envs import rewards
 from biped.envs.biped_walk import standing_pose
 from biped.envs.randomization import FrictionRange
+from biped.plots import save_figure
 from biped.robot.config import RobotConfig
 from biped.sim.trajectory import Trajectory
 
@@ -170,10 +171,4 @@ def plot_comparison(result: dict[str, Any], path: str | Path) -> Path:
     for ax in list(axes.flat)[len(rows) :]:
         ax.axis("off")
     fig.suptitle(f"Spline + PID walk vs trained policy (friction {result['friction']}, {result['duration_s']:.0f} s)")
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(out)
-    return out
+    return save_figure(fig, path, dpi=110)

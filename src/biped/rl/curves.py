@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from biped.errors import BipedError
 from biped.io import atomic_write_text
+from biped.plots import save_figure
 
 CURVE_COLUMNS = (
     "timesteps",
@@ -132,10 +133,4 @@ def plot_learning_curve(curve: LearningCurve, path: str | Path, title: str = "DD
     for a in axes:
         a.grid(alpha=0.3)
     fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(out)
-    return out
+    return save_figure(fig, path, dpi=110)
