@@ -44,6 +44,13 @@ class JointPlacement:
 
 
 AXIS: NDArray[np.float64] = np.array([0.0, 1.0, 0.0])
+#: Display colour (RGBA) of each link kind, shared by the URDF materials and the MuJoCo geoms.
+LINK_COLORS: dict[str, tuple[float, float, float, float]] = {
+    "waist": (0.25, 0.35, 0.6, 1.0),
+    "thigh": (0.8, 0.5, 0.2, 1.0),
+    "shank": (0.85, 0.65, 0.3, 1.0),
+    "foot": (0.3, 0.3, 0.3, 1.0),
+}
 
 
 def waist_geometry(robot: RobotConfig) -> LinkGeometry:

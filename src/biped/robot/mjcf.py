@@ -14,22 +14,16 @@ import numpy as np
 
 from biped.robot import names
 from biped.robot.config import RobotConfig
-from biped.robot.geometry import AXIS, LinkGeometry, leg_geometry, sole_offset, waist_geometry
+from biped.robot.geometry import AXIS, LINK_COLORS, LinkGeometry, leg_geometry, sole_offset, waist_geometry
 
 Mount = Literal["planar", "free"]
 MOUNTS: tuple[Mount, ...] = ("planar", "free")
 TIMESTEP = 0.001  # s, physics and PID rate (1 kHz)
 # Robot geoms collide with the floor only (contype 2 never matches conaffinity 2 of another robot geom).
 _ROBOT_CONTYPE, _ROBOT_CONAFFINITY = 2, 1
-_COLORS = {
-    "waist": [0.25, 0.35, 0.6, 1.0],
-    "thigh": [0.8, 0.5, 0.2, 1.0],
-    "shank": [0.85, 0.65, 0.3, 1.0],
-    "foot": [0.3, 0.3, 0.3, 1.0],
-}
 
 
-def _add_box(body: mujoco.MjsBody, link: LinkGeometry, rgba: list[float]) -> mujoco.MjsGeom:
+def _add_box(body: mujoco.MjsBody, link: LinkGeometry, rgba: tuple[float, ...]) -> mujoco.MjsGeom:
     geom = body.add_geom(
         name=f"{link.name}_geom",
         type=mujoco.mjtGeom.mjGEOM_BOX,
@@ -103,7 +97,7 @@ def build_spec(robot: RobotConfig, mount: Mount = "planar") -> mujoco.MjSpec:
         waist.add_joint(name=names.ROOT_PITCH, type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0])
     else:
         waist.add_freejoint(name=names.ROOT_FREE)
-    _add_box(waist, waist_geometry(robot), _COLORS["waist"])
+    _add_box(waist, waist_geometry(robot), LINK_COLORS["waist"])
     waist.add_site(name=names.IMU_SITE, pos=[0, 0, robot.dimensions.waist_height / 2], size=[0.01, 0, 0])
     waist.add_camera(
         name="side",
@@ -128,7 +122,7 @@ def build_spec(robot: RobotConfig, mount: Mount = "planar") -> mujoco.MjSpec:
                 frictionloss=spec_j.frictionloss,
             )
             kind_color = link.name.split("_", 1)[1]
-            _add_box(body, link, _COLORS[kind_color])
+            _add_box(body, link, LINK_COLORS[kind_color])
             parent = body
         foot = parent
         foot.add_site(name=names.sole_site(side), pos=sole_offset(robot), size=[0.005, 0, 0])

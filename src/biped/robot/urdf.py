@@ -9,14 +9,7 @@ from numpy.typing import NDArray
 
 from biped.robot import names
 from biped.robot.config import RobotConfig
-from biped.robot.geometry import AXIS, LinkGeometry, leg_geometry, sole_offset, waist_geometry
-
-_MATERIALS = {
-    "waist": "0.25 0.35 0.6 1",
-    "thigh": "0.8 0.5 0.2 1",
-    "shank": "0.85 0.65 0.3 1",
-    "foot": "0.3 0.3 0.3 1",
-}
+from biped.robot.geometry import AXIS, LINK_COLORS, LinkGeometry, leg_geometry, sole_offset, waist_geometry
 
 
 def _vec(v: NDArray[np.float64] | list[float]) -> str:
@@ -42,8 +35,8 @@ def _link(robot_el: ET.Element, link: LinkGeometry, material: str) -> None:
 def to_urdf(robot: RobotConfig) -> str:
     """The robot as URDF text. The root link is the waist; each foot carries a fixed ``<side>_sole`` frame."""
     root = ET.Element("robot", name=robot.name)
-    for mat, rgba in _MATERIALS.items():
-        ET.SubElement(ET.SubElement(root, "material", name=mat), "color", rgba=rgba)
+    for mat, rgba in LINK_COLORS.items():
+        ET.SubElement(ET.SubElement(root, "material", name=mat), "color", rgba=" ".join(f"{c:g}" for c in rgba))
     _link(root, waist_geometry(robot), "waist")
     for side in names.SIDES:
         for joint, link in leg_geometry(robot, side):
