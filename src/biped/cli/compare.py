@@ -6,20 +6,13 @@ import argparse
 from pathlib import Path
 
 from biped.cli.common import add_robot_arg, bounded_float, positive_int, robot_from
-from biped.cli.evaluate import DEFAULT_MODEL
+from biped.cli.evaluate import add_model_arg
 from biped.errors import ConfigError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("compare", help="spline + PID walk vs a trained policy: metrics table and figure")
-    p.add_argument(
-        "model",
-        type=Path,
-        nargs="?",
-        default=DEFAULT_MODEL,
-        metavar="DIR_OR_MODEL",
-        help="a run folder (its best model) or a policy zip (default: models/ddpg_paper.zip)",
-    )
+    add_model_arg(p)
     p.add_argument("--friction", type=bounded_float("--friction", 0.0, 5.0), default=0.75, metavar="MU")
     p.add_argument("--duration", type=bounded_float("--duration", 0.0, 120.0), default=20.0, metavar="S")
     p.add_argument("--episodes", type=positive_int("--episodes"), default=3, metavar="N")

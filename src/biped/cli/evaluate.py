@@ -21,8 +21,8 @@ def _friction(text: str) -> object:
         raise argparse.ArgumentTypeError(f"--friction: {err}") from None
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("eval", help="evaluate a trained policy: gait metrics, return, fall rate, video")
+def add_model_arg(p: argparse.ArgumentParser) -> None:
+    """The optional policy argument shared by ``eval`` and ``compare``."""
     p.add_argument(
         "model",
         type=Path,
@@ -31,6 +31,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="DIR_OR_MODEL",
         help="a run folder (its best model) or a policy zip (default: models/ddpg_paper.zip)",
     )
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("eval", help="evaluate a trained policy: gait metrics, return, fall rate, video")
+    add_model_arg(p)
     p.add_argument("--episodes", type=positive_int("--episodes"), default=5, metavar="N")
     p.add_argument("--friction", type=_friction, default=None, metavar="LO:HI", help="floor friction range")
     p.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the first episode")

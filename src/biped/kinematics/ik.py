@@ -18,7 +18,7 @@ from biped.robot.config import RobotConfig
 from biped.robot.names import JOINT_KINDS
 
 KneeBranch = Literal["forward", "backward"]
-_LIMIT_TOL = 1e-9
+LIMIT_TOL = 1e-9  # rad, slack on joint limits for round-off
 
 
 def planar_fk(robot: RobotConfig, q: ArrayLike) -> NDArray[np.float64]:
@@ -39,11 +39,13 @@ def leg_ik(
     phi: ArrayLike = 0.0,
     knee: KneeBranch = "forward",
     check_limits: bool = True,
+    unreachable: Literal["raise", "nan"] = "raise",
 ) -> NDArray[np.float64]:
     """Joint angles ``[..., (hip, knee, ankle)]`` that put the sole at ``(x, z)`` with pitch ``phi``.
 
     Works on scalars or arrays (broadcast together). Raises :class:`UnreachableError` naming the first target that
-    is out of reach or needs a joint outside its limits.
+    is out of reach or needs a joint outside its limits; with ``unreachable="nan"`` out-of-reach targets give NaN
+    angles instead (for grids and searches).
     """
     if knee not in ("forward", "backward"):
         raise ValueError(f"knee must be 'forward' or 'backward' (got {knee!r})")
@@ -56,7 +58,7 @@ def leg_ik(
     r2 = u * u + v * v
     c2 = (r2 - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
     bad = ~np.isfinite(c2) | (np.abs(c2) > 1.0 + 1e-12)
-    if np.any(bad):
+    if np.any(bad) and unreachable == "raise":
         i = int(np.flatnonzero(bad.ravel())[0])
         r = float(np.sqrt(r2.ravel()[i]))
         raise UnreachableError(
@@ -68,6 +70,7 @@ def leg_ik(
     q1 = np.arctan2(u, v) - np.arctan2(L2 * np.sin(q2), L1 + L2 * np.cos(q2))
     q3 = ph - q1 - q2
     q = np.stack([q1, q2, q3], axis=-1)
+    q[bad] = np.nan
     if check_limits:
         check_joint_limits(robot, q, targets=np.stack([xs, zs, ph], axis=-1))
     return q
@@ -79,7 +82,7 @@ def check_joint_limits(robot: RobotConfig, q: ArrayLike, targets: ArrayLike | No
     tg = None if targets is None else np.asarray(targets, dtype=float).reshape(-1, 3)
     for j, kind in enumerate(JOINT_KINDS):
         spec = robot.joints.of(kind)
-        out = (qa[:, j] < spec.lower - _LIMIT_TOL) | (qa[:, j] > spec.upper + _LIMIT_TOL)
+        out = (qa[:, j] < spec.lower - LIMIT_TOL) | (qa[:, j] > spec.upper + LIMIT_TOL)
         if np.any(out):
             i = int(np.flatnonzero(out)[0])
             where = ""

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from biped.errors import UnreachableError
-from biped.kinematics.ik import KneeBranch, leg_ik, planar_fk
+from biped.kinematics.ik import LIMIT_TOL, KneeBranch, leg_ik, planar_fk
 from biped.robot.config import RobotConfig
 
 
@@ -55,10 +55,9 @@ def _reachable(
     """Element-wise reachability without raising (vectorised IK and limit test)."""
     q = leg_ik_unchecked(robot, x, z, phi, knee)
     ok = np.all(np.isfinite(q), axis=-1)
-    lo = np.array([robot.joints.hip.lower, robot.joints.knee.lower, robot.joints.ankle.lower])
-    hi = np.array([robot.joints.hip.upper, robot.joints.knee.upper, robot.joints.ankle.upper])
+    lo, hi = robot.joint_lower[:3], robot.joint_upper[:3]  # one leg: hip, knee, ankle
     with np.errstate(invalid="ignore"):
-        ok &= np.all((q >= lo - 1e-9) & (q <= hi + 1e-9), axis=-1)
+        ok &= np.all((q >= lo - LIMIT_TOL) & (q <= hi + LIMIT_TOL), axis=-1)
     return ok
 
 
@@ -66,20 +65,7 @@ def leg_ik_unchecked(
     robot: RobotConfig, x: ArrayLike, z: ArrayLike, phi: ArrayLike = 0.0, knee: KneeBranch = "forward"
 ) -> NDArray[np.float64]:
     """Like :func:`leg_ik` but returns NaN for unreachable targets instead of raising and ignores limits."""
-    d = robot.dimensions
-    xs, zs, ph = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x, z, phi)))
-    c2 = (
-        (xs + d.ankle_height * np.sin(ph)) ** 2
-        + (zs + d.ankle_height * np.cos(ph)) ** 2
-        - d.thigh_length**2
-        - d.shank_length**2
-    ) / (2.0 * d.thigh_length * d.shank_length)
-    inside = np.abs(c2) <= 1.0
-    safe_x = np.where(inside, xs, 0.0)
-    safe_z = np.where(inside, zs, -(d.thigh_length + d.shank_length + d.ankle_height) * 0.9)
-    q = leg_ik(robot, safe_x, safe_z, ph, knee, check_limits=False)
-    q[~inside] = np.nan
-    return q
+    return leg_ik(robot, x, z, phi, knee, check_limits=False, unreachable="nan")
 
 
 def compute_workspace(
