@@ -43,14 +43,18 @@ def test_fall_and_blow_up_are_detected(robot: RobotConfig) -> None:
     sim = Simulator(robot)
     sim.reset(CROUCH)
     assert sim.is_finite() and not sim.non_foot_ground_contact()
+    assert sim.fall_reason(0.3) is None
+    assert "outside [0.700" in str(sim.fall_reason(0.7))
     for _ in range(3000):  # limp: the robot collapses onto its knees/waist
         sim.step(np.zeros(6))
         if sim.non_foot_ground_contact():
             break
     assert sim.non_foot_ground_contact()
+    assert sim.fall_reason(0.0) == "a body other than a foot touched the ground"
     sim.data.qvel[0] = np.inf
     sim.step(np.zeros(6))
     assert not sim.is_finite()
+    assert "blew up" in str(sim.fall_reason(0.0))
 
 
 def test_poses_after_a_step_match_the_new_state(robot: RobotConfig) -> None:

@@ -236,15 +236,8 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def is_healthy(self) -> bool:
         """Upright: waist height within range, small pitch and roll, and only the feet touch the floor."""
-        z = float(self.sim.waist_pos()[2])
-        roll, pitch, _ = self.sim.waist_rpy()
         lo, hi = self.healthy_z_range
-        return (
-            lo <= z <= hi
-            and abs(pitch) <= self.max_tilt
-            and abs(roll) <= self.max_tilt
-            and not self.sim.non_foot_ground_contact()
-        )
+        return self.sim.fall_reason(lo, hi, self.max_tilt) is None
 
     @property
     def q_ref(self) -> NDArray[np.float64]:

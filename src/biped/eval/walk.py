@@ -47,19 +47,9 @@ class WalkResult:
 
 
 def fall_reason(sim: Simulator, hip_height: float) -> str | None:
-    """Why the robot counts as fallen now (None while it stands): a non-foot ground contact, the waist too low or
-    tilted too far, or a physics blow-up."""
-    if not sim.is_finite():
-        return "physics blew up (NaN/inf state)"
-    if sim.non_foot_ground_contact():
-        return "a body other than a foot touched the ground"
-    z = float(sim.waist_pos()[2])
-    if z < FALL_HEIGHT_FRACTION * hip_height:
-        return f"waist height {z:.3f} m below {FALL_HEIGHT_FRACTION:.0%} of the hip height"
-    roll, pitch, _ = sim.waist_rpy()
-    if max(abs(roll), abs(pitch)) > FALL_TILT_RAD:
-        return f"waist tilted {max(abs(roll), abs(pitch)):.2f} rad (limit {FALL_TILT_RAD} rad)"
-    return None
+    """Why the robot counts as fallen now (None while it stands): :meth:`Simulator.fall_reason` with the waist
+    allowed down to :data:`FALL_HEIGHT_FRACTION` of the commanded hip height."""
+    return sim.fall_reason(FALL_HEIGHT_FRACTION * hip_height, max_tilt=FALL_TILT_RAD)
 
 
 def run_walk(

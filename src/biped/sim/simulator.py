@@ -138,6 +138,22 @@ class Simulator:
                     return True
         return False
 
+    def fall_reason(self, min_height: float, max_height: float = np.inf, max_tilt: float = 1.0) -> str | None:
+        """Why the robot counts as fallen now, or None while it stands: the physics blew up, a body other than a
+        foot touches the floor, the waist height (m) leaves ``[min_height, max_height]``, or its roll or pitch
+        exceeds ``max_tilt`` (rad). The one fall test of the spline walk and the RL environment."""
+        if not self.is_finite():
+            return "physics blew up (NaN/inf state)"
+        if self.non_foot_ground_contact():
+            return "a body other than a foot touched the ground"
+        z = float(self.waist_pos()[2])
+        if not min_height <= z <= max_height:
+            return f"waist height {z:.3f} m outside [{min_height:.3f}, {max_height:.3f}] m"
+        roll, pitch, _ = self.waist_rpy()
+        if max(abs(roll), abs(pitch)) > max_tilt:
+            return f"waist tilted {max(abs(roll), abs(pitch)):.2f} rad (limit {max_tilt} rad)"
+        return None
+
     def is_finite(self) -> bool:
         """False once the physics has blown up since the last :meth:`reset`.
 
