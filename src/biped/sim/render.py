@@ -12,7 +12,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import imageio_ffmpeg
@@ -45,6 +45,23 @@ class QposRecorder:
         return np.stack(self.frames) if self.frames else np.zeros((0, nq))
 
 
+def iter_frames(
+    model: mujoco.MjModel,
+    qpos_frames: NDArray[np.float64],
+    camera: str | int = "side",
+    size: tuple[int, int] = DEFAULT_SIZE,
+) -> Iterator[NDArray[np.uint8]]:
+    """Yield an RGB image ``[H, W, 3]`` of the model posed at each row of ``qpos_frames`` (each a fresh copy)."""
+    data = mujoco.MjData(model)
+    height, width = size
+    with mujoco.Renderer(model, height=height, width=width) as renderer:
+        for qpos in np.asarray(qpos_frames, dtype=float):
+            data.qpos[:] = qpos
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera=camera)
+            yield renderer.render().copy()
+
+
 def render_frames(
     model: mujoco.MjModel,
     qpos_frames: NDArray[np.float64],
@@ -52,16 +69,7 @@ def render_frames(
     size: tuple[int, int] = DEFAULT_SIZE,
 ) -> list[NDArray[np.uint8]]:
     """RGB images ``[H, W, 3]`` of the model posed at each row of ``qpos_frames``."""
-    data = mujoco.MjData(model)
-    height, width = size
-    images = []
-    with mujoco.Renderer(model, height=height, width=width) as renderer:
-        for qpos in np.asarray(qpos_frames, dtype=float):
-            data.qpos[:] = qpos
-            mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera=camera)
-            images.append(renderer.render().copy())
-    return images
+    return list(iter_frames(model, qpos_frames, camera, size))
 
 
 def render_video(
@@ -88,20 +96,15 @@ def render_video(
     fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=".mp4")
     os.close(fd)
     os.chmod(tmp, 0o644)  # mkstemp makes it private; a video is an ordinary output file
-    data = mujoco.MjData(model)
     try:
         writer = imageio_ffmpeg.write_frames(
             tmp, (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=8
         )
         writer.send(None)  # start the generator
-        with mujoco.Renderer(model, height=height, width=width) as renderer:
-            for qpos in frames:
-                data.qpos[:] = qpos
-                mujoco.mj_forward(model, data)
-                renderer.update_scene(data, camera=camera)
-                writer.send(np.ascontiguousarray(renderer.render()))
-                if progress is not None:
-                    progress(1)
+        for image in iter_frames(model, frames, camera, size):
+            writer.send(np.ascontiguousarray(image))
+            if progress is not None:
+                progress(1)
         writer.close()
         os.replace(tmp, out)
     except BaseException:
