@@ -16,7 +16,7 @@ from biped.eval.metrics import gait_metrics
 from biped.eval.walk import run_walk
 from biped.gait.params import load_gait
 from biped.rl.algos import make_vec_env, save_model, tag_model
-from biped.rl.compare import STRIDE_RULE, compare
+from biped.rl.compare import STRIDE_RULE, compare, markdown_table, paper_eq4_return
 from biped.rl.evaluate import evaluate
 from biped.robot.config import DEFAULT_ROBOT_FILE, RobotConfig, load_robot
 
@@ -49,21 +49,24 @@ def heavy_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def test_compare_scores_the_spline_walk_with_the_policys_weights_and_one_stride_rule(
-    robot: RobotConfig, tmp_path: Path
-) -> None:
+def test_compare_scores_every_controller_with_table_iii_and_one_stride_rule(robot: RobotConfig, tmp_path: Path) -> None:
     model = _model(tmp_path / "alive.zip", episode_duration=4.0, **ALIVE_ONLY)
-    result = compare(model, friction=0.75, duration=4.0, episodes=1)
-    spline = result["spline_pid"]
-    assert result["reward_weights"]["healthy"] == 1.0 and result["reward_weights"]["forward"] == 0.0
-    assert spline["eq4_reward_per_step"] == pytest.approx(1.0)  # the policy's weights, not the paper's
-    assert spline["eq4_return"] == pytest.approx(4.0 / 0.02)
-    # the spline walk's strides measured like the policy's: every touchdown of the run, no steady-walking window
+    result = compare([model, model], friction=0.75, duration=4.0, episodes=1)
+    assert result["columns"] == ["spline_pid", "alive", "alive_2"]
+    # eq. (4) with Table III's weights for everyone, whatever reward the policy trained on (here: alive only)
     walk = run_walk(robot, load_gait(), load_gains(), duration=4.0, friction=0.75, record_video=False)
+    ret, steps = paper_eq4_return(walk.trajectory, robot)
+    spline = result["spline_pid"]
+    assert spline["eq4_return"] == pytest.approx(ret) and steps == round(4.0 / 0.02)
+    assert spline["eq4_reward_per_step"] != pytest.approx(1.0)  # not the policy's alive-only weights
+    ep = result["alive"]
+    assert result["alive_2"]["eq4_return"] == pytest.approx(ep["eq4_return"])  # the same policy scores the same
+    # the spline walk's strides measured like the policy's: every touchdown of the run, no steady-walking window
     whole = gait_metrics(walk.trajectory, robot, fall_time=walk.fall_time)["stride_length_m"]
     assert whole != walk.metrics["stride_length_m"]  # the two rules differ on this run
     assert spline["stride_length_m"] == whole
     assert result["stride_rule"] == STRIDE_RULE and STRIDE_RULE in result["scoring"]
+    assert "| spline + PID | alive | alive_2 |" in markdown_table(result)
 
 
 def test_evaluate_runs_the_policy_on_the_given_robot(heavy_file: Path, tmp_path: Path) -> None:
@@ -99,7 +102,7 @@ def test_eval_and_compare_cli_use_the_robot_file(
     result = json.loads((out / "compare.json").read_text())
     assert result["robot_file"] == str(heavy_file)
     # the policy ran on the heavy robot too (it used to get the default one whatever --robot said)
-    assert result["policy"]["gait"]["com_height_m"]["mean"] > com["default"] + 0.01
-    assert "Both scored alike" in (out / "compare.md").read_text()
+    assert result["m"]["com_height_m"]["mean"] > com["default"] + 0.01
+    assert "All scored alike" in (out / "compare.md").read_text()
     code, err = _cli(["eval", model, "--robot", str(tmp_path / "none.yaml"), "--out", str(tmp_path / "x")], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and "none.yaml" in err and "Traceback" not in err

@@ -63,7 +63,7 @@ def test_two_envs_train_from_the_cli(tmp_path: Path, capsys: pytest.CaptureFixtu
     info = json.loads((run / "run.json").read_text())
     assert info["n_envs"] == 2 and info["status"] == "finished"
     model, _ = load_policy(run / "final_model.zip")
-    assert model.gradient_steps == 2  # one update per transition: 2 per vector step of 2 envs
+    assert model.gradient_steps == 2  # type: ignore[attr-defined]  # one update per transition: 2 per step of 2 envs
 
 
 def test_sbx_saves_resumes_and_is_evaluated(tmp_path: Path) -> None:

@@ -1,4 +1,4 @@
-"""``biped compare``: the spline + PID walk and a trained policy on the same metrics, as a table and a figure."""
+"""``biped compare``: the spline + PID walk and trained policies on the same metrics, as a table and a figure."""
 
 from __future__ import annotations
 
@@ -6,13 +6,31 @@ import argparse
 from pathlib import Path
 
 from biped.cli.common import bounded_float, positive_int
-from biped.cli.evaluate import add_model_arg, add_policy_robot_arg, policy_robot
+from biped.cli.evaluate import add_policy_robot_arg, policy_robot
 from biped.errors import ConfigError
+from biped.paths import MODELS_DIR
+
+#: The shipped policies: the paper's DDPG and the walking task's hybrid controller.
+DEFAULT_MODELS = (MODELS_DIR / "ddpg_paper.zip", MODELS_DIR / "walk.zip")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("compare", help="spline + PID walk vs a trained policy: metrics table and figure")
-    add_model_arg(p)
+    p = sub.add_parser("compare", help="spline + PID walk vs trained policies: metrics table and figure")
+    p.add_argument(
+        "models",
+        type=Path,
+        nargs="*",
+        default=list(DEFAULT_MODELS),
+        metavar="DIR_OR_MODEL",
+        help="run folders (their best model) or policy zips (default: models/ddpg_paper.zip models/walk.zip)",
+    )
+    p.add_argument(
+        "--speed",
+        type=bounded_float("--speed", 0.0, 1.0, lo_open=False),
+        default=None,
+        metavar="V",
+        help="command of walking-task policies, m/s (default: the spline walk's, configs/gait.yaml)",
+    )
     p.add_argument("--friction", type=bounded_float("--friction", 0.0, 5.0), default=0.75, metavar="MU")
     p.add_argument("--duration", type=bounded_float("--duration", 0.0, 120.0), default=20.0, metavar="S")
     p.add_argument("--episodes", type=positive_int("--episodes"), default=3, metavar="N")
@@ -26,11 +44,12 @@ def _compare(args: argparse.Namespace) -> int:
     from biped.rl.compare import compare, markdown_table, plot_comparison
     from biped.rl.train import best_model_in
 
-    src: Path = args.model
-    if not src.exists():
-        raise ConfigError(f"{src}: no such run folder or model file")
-    model_path = best_model_in(src) if src.is_dir() else src
-    result = compare(model_path, policy_robot(args), args.friction, args.duration, args.episodes)
+    paths = []
+    for src in args.models:
+        if not src.exists():
+            raise ConfigError(f"{src}: no such run folder or model file")
+        paths.append(best_model_in(src) if src.is_dir() else src)
+    result = compare(paths, policy_robot(args), args.friction, args.duration, args.episodes, args.speed)
     if args.robot is not None:
         result["robot_file"] = str(args.robot)
     out: Path = args.out

@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from biped.cli.common import add_robot_arg, positive_int, robot_from
+from biped.cli.common import add_robot_arg, bounded_float, positive_int, robot_from
 from biped.errors import ConfigError
 from biped.paths import MODELS_DIR
 
@@ -54,6 +54,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=positive_int("--episodes"), default=5, metavar="N")
     p.add_argument("--friction", type=_friction, default=None, metavar="LO:HI", help="floor friction range")
     p.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the first episode")
+    p.add_argument(
+        "--speed",
+        type=bounded_float("--speed", 0.0, 1.0, lo_open=False),
+        default=None,
+        metavar="V",
+        help="walking-task policies: evaluate at this commanded speed, m/s (default: the training levels)",
+    )
+    p.add_argument(
+        "--push",
+        type=bounded_float("--push", 0.0, 20.0, lo_open=False),
+        default=None,
+        metavar="IMPULSE",
+        help="walking-task policies: one push of IMPULSE N·s on the waist (0.1 s, random time mid-walk, ± x)",
+    )
+    p.add_argument(
+        "--randomize",
+        action="store_true",
+        help="walking-task policies: keep the training randomization of masses, motors, latency and sensor noise",
+    )
     p.add_argument("--video", action=argparse.BooleanOptionalAction, default=True, help="MP4 of the first episode")
     p.add_argument("--bag", type=Path, default=None, metavar="PATH", help="ROS bag of the first episode")
     p.add_argument("--out", type=Path, default=Path("runs/eval"), metavar="DIR")
@@ -61,7 +80,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=_eval)
 
     c = sub.add_parser("curve", help="draw the learning curve (paper Fig. 6) of a run folder or of its saved CSV")
-    c.add_argument("source", type=Path, metavar="RUN_DIR_OR_CSV")
+    c.add_argument("source", type=Path, nargs="+", metavar="RUN_DIR_OR_CSV")
+    c.add_argument(
+        "--wall-time",
+        action="store_true",
+        help="evaluation return and fall rate of one or more run folders against training wall time",
+    )
     c.add_argument("--out", type=Path, required=True, metavar="PNG")
     c.add_argument("--csv", type=Path, default=None, metavar="CSV", help="also write the binned data (run folder)")
     c.add_argument("--bin-steps", type=positive_int("--bin-steps"), default=10_000, metavar="N")
@@ -88,6 +112,9 @@ def _eval(args: argparse.Namespace) -> int:
         seed=EVAL_SEED if args.seed is None else args.seed,
         film_first=args.video,
         robot=robot,
+        speed=args.speed,
+        push=args.push,
+        randomize=args.randomize,
     )
     if robot is not None:
         summary["robot_file"] = str(args.robot)
@@ -119,14 +146,36 @@ def _eval(args: argparse.Namespace) -> int:
         f"distance {g['distance_m']:.2f} m, speed {g['mean_speed_mps'] or 0.0:.3f} m/s, "
         f"episode {summary['mean_episode_length_s']:.1f} s"
     )
+    if "walking_speed_mps" in g:
+        stride = g.get("stride_length_m") or {}
+        print(
+            f"walking phase: speed {g['walking_speed_mps'] or 0.0:.3f} m/s at command {g['command_mps']:.3f} m/s, "
+            f"stride {stride.get('mean') or 0.0:.3f} ± {stride.get('std') or 0.0:.3f} m, "
+            f"cost of transport {g.get('cost_of_transport') or 0.0:.3f}"
+        )
     print(f"wrote {out / 'metrics.json'}")
+    return 0
+
+
+def _wall_curve(args: argparse.Namespace) -> int:
+    from biped.rl.curves import plot_wall_time, wall_time_curve, write_wall_time_csv
+
+    for src in args.source:
+        if not src.is_dir():
+            raise ConfigError(f"{src}: --wall-time takes run folders")
+    curves = [wall_time_curve(src) for src in args.source]
+    if args.csv is not None:
+        print(f"wrote {write_wall_time_csv(curves, args.csv)}")
+    print(f"wrote {plot_wall_time(curves, args.out, title=args.title)}")
     return 0
 
 
 def _curve(args: argparse.Namespace) -> int:
     from biped.rl.curves import learning_curve, plot_learning_curve, read_curve_csv, write_curve_csv
 
-    src: Path = args.source
+    if args.wall_time or len(args.source) > 1:
+        return _wall_curve(args)
+    src: Path = args.source[0]
     if src.is_dir():
         curve = learning_curve(src, bin_steps=args.bin_steps)
         if args.csv is not None:

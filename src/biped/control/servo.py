@@ -93,6 +93,36 @@ class JointServos:
             u_pd += ff
         self._integrate(e0, e1, u_pd, n * sim.dt)
 
+    def track_each(self, q_refs: NDArray[np.float64], qd_refs: NDArray[np.float64]) -> None:
+        """One physics step per row of ``q_refs``/``qd_refs`` (``(n, 6)``): the same arithmetic as ``n`` calls of
+        ``track(q_refs[k], qd_refs[k], 1)``, bit for bit, with the per-call overhead taken out (the walking env
+        feeds the spline reference at the physics rate through this)."""
+        import mujoco
+
+        g, sim = self.gains, self.sim
+        model, data = sim.model, sim.data
+        qpos, qvel, qa, da = data.qpos, data.qvel, sim.qadr, sim.dofadr
+        ctrl_view, ids = data.ctrl, self._ids
+        kp, ki, kd, limit, i_max = g.kp, g.ki, g.kd, self.limit, self._i_max
+        kd_ff = g.kd + self.velocity_ff
+        half_dt = 0.5 * sim.dt
+        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
+        integral = self.integral
+        for q_ref, qd_ref in zip(q_refs, qd_refs, strict=True):
+            e0 = q_ref - qpos[qa]
+            ctrl = kp * q_ref + ki * integral
+            ctrl += kd_ff * qd_ref
+            ctrl_view[ids] = ctrl
+            step2(model, data)
+            step1(model, data)
+            e1 = q_ref - qpos[qa]
+            u_pd = kp * e1 + kd * (qd_ref - qvel[da])
+            trial = integral + half_dt * (e0 + e1)
+            u_trial = u_pd + ki * trial
+            windup = (np.abs(u_trial) > limit) & (u_trial * e1 > 0)
+            integral = np.minimum(np.maximum(np.where(windup, integral, trial), -i_max), i_max)
+        self.integral = integral
+
     def _integrate(
         self, e0: NDArray[np.float64], e1: NDArray[np.float64], u_pd: NDArray[np.float64], duration: float
     ) -> None:

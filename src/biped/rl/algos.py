@@ -19,21 +19,21 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3 import DDPG, SAC, TD3
+from pydantic import BaseModel
+from stable_baselines3 import DDPG, PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.noise import ActionNoise, NormalActionNoise, OrnsteinUhlenbeckActionNoise
-from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from biped.configio import validate
-from biped.envs import ENV_ID
+from biped.envs import make_task_env
 from biped.errors import BipedError, ConfigError
 from biped.rl.config import ALGOS, BACKENDS, Algo, Backend, NoiseConfig, TrainConfig, VecEnvKind
 from biped.robot.config import RobotConfig
 
-ALGO_CLASSES: dict[Algo, type[OffPolicyAlgorithm]] = {"ddpg": DDPG, "td3": TD3, "sac": SAC}
+ALGO_CLASSES: dict[Algo, type[BaseAlgorithm]] = {"ddpg": DDPG, "td3": TD3, "sac": SAC, "ppo": PPO}
 #: Name of the extra attribute saved in every zip: the env keywords the policy was trained with.
 ENV_KWARGS_ATTR = "biped_env_kwargs"
 ALGO_ATTR = "biped_algo"
@@ -56,8 +56,9 @@ def seed_everything(seed: int, torch_threads: int = 1) -> None:
 
 
 def make_env(env_kwargs: dict[str, Any], render_mode: str | None = None) -> gym.Env[Any, Any]:
-    """One ``biped/BipedWalk-v0`` wrapped in SB3's :class:`Monitor` (episode return and length)."""
-    return Monitor(gym.make(ENV_ID, render_mode=render_mode, **env_kwargs))
+    """The task's env (``biped/BipedWalk-v0``, or the walking task's when the keywords carry a ``task``) wrapped in
+    SB3's :class:`Monitor` (episode return and length)."""
+    return Monitor(make_task_env(env_kwargs, render_mode))
 
 
 def _worker_env(env_kwargs: dict[str, Any]) -> gym.Env[Any, Any]:
@@ -96,13 +97,13 @@ def make_noise(noise: NoiseConfig, n_actions: int) -> ActionNoise | None:
     return None
 
 
-def algo_classes(backend: Backend) -> dict[Algo, type[OffPolicyAlgorithm]]:
-    """DDPG, TD3 and SAC of a backend (SBX is imported only when asked for: JAX takes seconds to import)."""
+def algo_classes(backend: Backend) -> dict[Algo, type[BaseAlgorithm]]:
+    """DDPG, TD3, SAC and PPO of a backend (SBX is imported only when asked for: JAX takes seconds to import)."""
     if backend == "sb3":
         return ALGO_CLASSES
     import sbx
 
-    return {"ddpg": sbx.DDPG, "td3": sbx.TD3, "sac": sbx.SAC}
+    return {"ddpg": sbx.DDPG, "td3": sbx.TD3, "sac": sbx.SAC, "ppo": sbx.PPO}
 
 
 def _activation(backend: Backend, name: str) -> Any:
@@ -127,9 +128,47 @@ def vec_train_freq(train_freq: int, gradient_steps: int, n_envs: int) -> tuple[i
     return vec_freq, updates
 
 
-def make_model(cfg: TrainConfig, env: VecEnv, tensorboard_log: str | None) -> OffPolicyAlgorithm:
+def _make_ppo(cfg: TrainConfig, env: VecEnv, tensorboard_log: str | None) -> BaseAlgorithm:
+    """PPO with ``hyper``'s shared values and ``hyper.ppo``'s own; ``batch_size`` is the minibatch."""
+    h, p = cfg.hyper, cfg.hyper.ppo
+    arch = list(h.net_arch)
+    kwargs: dict[str, Any] = {
+        "learning_rate": h.learning_rate,
+        "n_steps": p.n_steps,
+        "batch_size": h.batch_size,
+        "n_epochs": p.n_epochs,
+        "gamma": h.gamma,
+        "gae_lambda": p.gae_lambda,
+        "clip_range": p.clip_range,
+        "ent_coef": p.ent_coef,
+        "vf_coef": p.vf_coef,
+        "max_grad_norm": p.max_grad_norm,
+        "target_kl": p.target_kl,
+        "policy_kwargs": {
+            "net_arch": {"pi": arch, "vf": arch},
+            "activation_fn": _activation(cfg.backend, h.activation),
+            "log_std_init": p.log_std_init,
+            "ortho_init": True,  # SB3's default (the action mean starts near 0: the residual near the spline walk)
+        },
+        "tensorboard_log": tensorboard_log,
+        "seed": cfg.seed,
+        "device": "cpu",
+        "verbose": 0,
+    }
+    kwargs.update(h.extra)
+    try:
+        model = algo_classes(cfg.backend)["ppo"]("MlpPolicy", env, **kwargs)
+    except TypeError as err:
+        raise BipedError(f"hyper.extra: {err}") from None
+    tag_model(model, cfg.algo, cfg.env.env_kwargs(), cfg.backend)
+    return model
+
+
+def make_model(cfg: TrainConfig, env: VecEnv, tensorboard_log: str | None) -> BaseAlgorithm:
     """A fresh model for ``cfg.algo`` of ``cfg.backend`` with the config's hyperparameters (the same for both
     backends: SBX's DDPG would otherwise train its critic at 1e-3 whatever the actor's rate)."""
+    if cfg.algo == "ppo":
+        return _make_ppo(cfg, env, tensorboard_log)
     h = cfg.hyper
     arch = list(h.net_arch)
     net_arch: dict[str, list[int]] = {"pi": arch, "qf": arch}
@@ -185,7 +224,7 @@ def _jsonable(kwargs: dict[str, Any]) -> dict[str, Any]:
     """Env keywords as JSON (tuples as lists, the robot description as its dict)."""
     out: dict[str, Any] = {}
     for k, v in kwargs.items():
-        out[k] = list(v) if isinstance(v, tuple) else v.model_dump() if isinstance(v, RobotConfig) else v
+        out[k] = list(v) if isinstance(v, tuple) else v.model_dump(mode="json") if isinstance(v, BaseModel) else v
     return out
 
 
@@ -219,14 +258,18 @@ def read_model_info(path: str | Path) -> ModelInfo:
         raise ModelFileError(f"{p}: not a Stable-Baselines3 model zip")
     algo = data.get(ALGO_ATTR)
     if algo not in ALGOS:
-        algo = "sac" if ".sac." in module else "td3" if ".td3." in module else None
+        algo = next((a for a in ("sac", "td3", "ppo") if f".{a}." in module), None)
     if algo is None:
-        raise ModelFileError(f"{p}: not a DDPG, TD3 or SAC model")
+        raise ModelFileError(f"{p}: not a DDPG, TD3, SAC or PPO model")
     env_kwargs = dict(data.get(ENV_KWARGS_ATTR) or {})
     if "friction_range" in env_kwargs:
         env_kwargs["friction_range"] = tuple(env_kwargs["friction_range"])
     if isinstance(env_kwargs.get("robot"), dict):
         env_kwargs["robot"] = validate(RobotConfig, env_kwargs["robot"], f"{p}: robot")
+    if isinstance(env_kwargs.get("task"), dict):
+        from biped.envs.walk_config import WalkTaskConfig
+
+        env_kwargs["task"] = validate(WalkTaskConfig, env_kwargs["task"], f"{p}: task")
     return ModelInfo(algo, backend, env_kwargs)
 
 
@@ -236,8 +279,8 @@ def read_model_meta(path: str | Path) -> tuple[Algo, dict[str, Any]]:
     return info.algo, info.env_kwargs
 
 
-def load_policy(path: str | Path, env: VecEnv | None = None) -> tuple[OffPolicyAlgorithm, dict[str, Any]]:
-    """Load a trained model (any of the three algorithms, either backend) and the env keywords it was trained
+def load_policy(path: str | Path, env: VecEnv | None = None) -> tuple[BaseAlgorithm, dict[str, Any]]:
+    """Load a trained model (any of the four algorithms, either backend) and the env keywords it was trained
     with."""
     info = read_model_info(path)
     try:

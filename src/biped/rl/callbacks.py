@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import re
 import sys
+import time
 import warnings
 from collections import deque
 from collections.abc import Callable
@@ -111,20 +112,25 @@ def checkpoint_paths(ckpt_dir: Path, steps: int) -> tuple[Path, Path]:
     return ckpt_dir / f"step_{steps}.zip", ckpt_dir / f"replay_buffer_{steps}.pkl"
 
 
-def list_checkpoints(ckpt_dir: Path) -> list[int]:
-    """Step counts of the checkpoints that have both a model and a replay buffer, oldest first."""
+def list_checkpoints(ckpt_dir: Path, with_buffer: bool = True) -> list[int]:
+    """Step counts of the checkpoints that have a model and (``with_buffer``, off-policy runs) a replay buffer,
+    oldest first."""
     if not ckpt_dir.is_dir():
         return []
     steps = [int(m.group(1)) for p in ckpt_dir.iterdir() if (m := _CKPT.match(p.name))]
-    return sorted(s for s in steps if checkpoint_paths(ckpt_dir, s)[1].is_file())
+    return sorted(s for s in steps if not with_buffer or checkpoint_paths(ckpt_dir, s)[1].is_file())
 
 
 def save_checkpoint(model: Any, ckpt_dir: Path, keep_buffers: int) -> int:
-    """Save model + replay buffer at the current step; keep every model zip but only the newest buffers."""
+    """Save model + replay buffer (an on-policy model has none) at the current step; keep every model zip but
+    only the newest buffers."""
     steps = int(model.num_timesteps)
     zip_path, buf_path = checkpoint_paths(ckpt_dir, steps)
-    tmp_buf = buf_path.with_name(f".{buf_path.name}.tmp")
     ckpt_dir.mkdir(parents=True, exist_ok=True)
+    if getattr(model, "replay_buffer", None) is None:
+        save_model(model, zip_path)
+        return steps
+    tmp_buf = buf_path.with_name(f".{buf_path.name}.tmp")
     model.save_replay_buffer(tmp_buf)
     tmp_buf.replace(buf_path)
     save_model(model, zip_path)
@@ -154,11 +160,17 @@ class CheckpointCallback(BaseCallback):
 
 class FixedSeedEvalCallback(EvalCallback):
     """SB3's :class:`EvalCallback`, but every evaluation replays the same episodes (same seeds, so the same initial
-    noise and frictions), and a resumed run keeps the earlier evaluations in ``evaluations.npz``."""
+    noise and frictions), a resumed run keeps the earlier evaluations in ``evaluations.npz``, and each evaluation
+    also records the training wall time at which it was made (``wall_s``, s since the run started, summed over
+    sessions) and its fall share (``fell``, per episode)."""
 
     def __init__(self, eval_env: VecEnv, eval_seed: int, **kwargs: Any) -> None:
         super().__init__(eval_env, **kwargs)
         self.eval_seed = eval_seed
+        self.evaluations_wall: list[float] = []
+        self.evaluations_fell: list[list[float]] = []
+        self._wall0 = 0.0
+        self._t0 = time.time()
 
     def _init_callback(self) -> None:
         with warnings.catch_warnings():  # one eval env in this process, N training envs in subprocesses: intended
@@ -170,13 +182,41 @@ class FixedSeedEvalCallback(EvalCallback):
                 self.evaluations_timesteps = [int(t) for t in old["timesteps"][keep]]
                 self.evaluations_results = [list(r) for r in old["results"][keep]]
                 self.evaluations_length = [list(r) for r in old["ep_lengths"][keep]]
+                if "wall_s" in old:
+                    self.evaluations_wall = [float(w) for w in old["wall_s"][keep]]
+                    self.evaluations_fell = [list(f) for f in old["fell"][keep]]
+                    self._wall0 = self.evaluations_wall[-1] if self.evaluations_wall else 0.0
             if self.evaluations_results:
                 self.best_mean_reward = float(max(np.mean(r) for r in self.evaluations_results))
+
+    def _on_training_start(self) -> None:
+        self._t0 = time.time()
 
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
             self.eval_env.seed(self.eval_seed)
-        return super()._on_step()
+            self._fell: list[float] = []
+        n = len(self.evaluations_timesteps)
+        keep_going = super()._on_step()
+        if len(self.evaluations_timesteps) > n and self.log_path is not None:
+            self.evaluations_wall.append(self._wall0 + time.time() - self._t0)
+            self.evaluations_fell.append(self._fell)
+            np.savez(
+                self.log_path,
+                timesteps=self.evaluations_timesteps,
+                results=self.evaluations_results,
+                ep_lengths=self.evaluations_length,
+                wall_s=self.evaluations_wall,
+                fell=self.evaluations_fell,
+            )
+        return keep_going
+
+    def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
+        """Called by SB3's evaluation after every step: note each finished episode's fall."""
+        super()._log_success_callback(locals_, globals_)
+        if locals_["done"]:
+            info = locals_["info"]
+            self._fell.append(float(bool(info.get("fell", False)) or bool(info.get("nonfinite", False))))
 
 
 class ProgressBarCallback(BaseCallback):

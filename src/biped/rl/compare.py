@@ -1,13 +1,16 @@
-"""The paper's two controllers side by side: the cubic-spline + PID walk and a trained policy, measured with the same
-gait metrics (and the same eq. (4) reward) on the same floor and the same robot.
+"""The controllers side by side: the cubic-spline + PID walk and trained policies (the paper's DDPG, the walking
+task's hybrid controller), measured with the same gait metrics and the same eq. (4) reward on the same floor and the
+same robot.
 
-Both are scored by one rule each: the eq. (4) return uses the policy's own reward weights, control step and standing
-pose (the env it was trained in, :func:`env_eq4_return`), and the stride length pools every pair of consecutive
-touchdowns of the same foot over the whole run (:data:`STRIDE_RULE`; the policy has no planned start and stop, so
-the spline walk's start and stop half steps count too, unlike in ``biped walk``'s metrics.json)."""
+All are scored by one rule each: the eq. (4) return uses Table III's weights on each run's recorded trajectory at
+the paper's 0.02 s control step (:func:`paper_eq4_return`; whatever reward a policy was trained on), and the stride
+length pools every pair of consecutive touchdowns of the same foot over the whole run (:data:`STRIDE_RULE`; the
+spline walk's start and stop half steps count too, unlike in ``biped walk``'s metrics.json). Walking-task policies
+walk at the spline walk's speed unless told otherwise."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -92,72 +95,125 @@ def _get(metrics: dict[str, Any], path: tuple[str, ...]) -> float | None:
     return float(v) if isinstance(v, int | float) else None
 
 
+def paper_eq4_return(traj: Trajectory, robot: RobotConfig) -> tuple[float, int]:
+    """The eq. (4) return of a recorded run with Table III's weights, every 0.02 s (the paper's control step),
+    the action term from the run's joint reference about the paper env's standing pose. Returns (return, steps)."""
+    from biped.envs.biped_walk import CONTROL_DT, standing_pose
+
+    frame_skip = max(1, round(CONTROL_DT / robot.simulation.timestep))
+    return _eq4_return(traj, robot, rewards.PAPER_WEIGHTS, frame_skip, standing_pose(0.4))
+
+
+def _scored(traj: Trajectory, robot: RobotConfig, fall_time: float | None) -> dict[str, Any]:
+    """A run's row values by the module's rules: gait metrics without a window, eq. (4) with Table III."""
+    from biped.eval.metrics import gait_metrics
+
+    m = dict(gait_metrics(traj, robot, fall_time=fall_time))
+    ret, n = paper_eq4_return(traj, robot)
+    m.update({"fell": fall_time is not None, "eq4_return": ret, "eq4_reward_per_step": ret / max(n, 1)})
+    return m
+
+
+def _policy_label(path: Path, used: set[str]) -> str:
+    label, i = path.stem, 2
+    while label in used or label == "spline_pid":
+        label, i = f"{path.stem}_{i}", i + 1
+    return label
+
+
 def compare(
-    model_path: str | Path,
+    model_paths: Sequence[str | Path],
     robot: RobotConfig | None = None,
     friction: float = 0.75,
     duration: float = 20.0,
     episodes: int = 3,
+    speed: float | None = None,
 ) -> dict[str, Any]:
-    """Run the spline walk and ``episodes`` policy episodes on a floor of friction ``friction`` with ``robot`` (None:
-    the robot of the policy's env); both lasting up to ``duration`` s (the policy's own episode length), both scored
-    by the rules of the module docstring. Returns ``{"spline_pid": metrics, "policy": metrics, ...}``."""
+    """Run the spline walk and ``episodes`` episodes of each policy on a floor of friction ``friction`` with
+    ``robot`` (None: the robot of the first policy's env), each lasting up to ``duration`` s, all scored by the
+    rules of the module docstring. Walking-task policies walk at ``speed`` (None: ``configs/gait.yaml``'s speed,
+    the spline walk's) on the nominal robot. Returns ``{"columns": [...], "table": [...], <column>: metrics}``."""
     from biped.control.pid import load_gains
-    from biped.eval.metrics import gait_metrics
     from biped.eval.walk import run_walk
     from biped.gait.params import load_gait
     from biped.rl.evaluate import evaluate
 
-    summary, eps, env = evaluate(
-        model_path,
-        episodes=episodes,
-        friction=FrictionRange(friction, friction),
-        film_first=False,
-        env_overrides={"episode_duration": duration},
-        robot=robot,
-    )
-    walk = run_walk(env.robot, load_gait(), load_gains(), duration=duration, friction=friction, record_video=False)
-    spline = dict(walk.metrics)
-    # the policy's rule (no window): the spline walk's steady-walking window would exclude its start and stop
-    whole = gait_metrics(walk.trajectory, env.robot, fall_time=walk.fall_time)
-    spline["stride_length_m"] = whole["stride_length_m"]
-    ret, n = env_eq4_return(walk.trajectory, env)
-    spline.update({"eq4_return": ret, "eq4_reward_per_step": ret / max(n, 1)})
-
-    policy = dict(summary["gait"])
-    policy["fell"] = summary["fall_rate"]
-    policy.update(
-        {"eq4_return": summary["mean_episode_return"], "eq4_reward_per_step": summary["mean_reward_per_step"]}
-    )
+    if not model_paths:
+        raise ValueError("compare needs at least one policy")
+    gait = load_gait()
+    columns: list[str] = ["spline_pid"]
+    results: dict[str, dict[str, Any]] = {}
+    policies: dict[str, dict[str, Any]] = {}
+    used: set[str] = set()
+    run_robot = robot
+    for path in map(Path, model_paths):
+        summary, eps, env = evaluate(
+            path,
+            episodes=episodes,
+            friction=FrictionRange(friction, friction),
+            film_first=False,
+            env_overrides={"episode_duration": duration},
+            robot=robot,
+            speed=(gait.speed if speed is None else speed) if env_kwargs_task(path) is not None else None,
+        )
+        run_robot = env.robot if run_robot is None else run_robot
+        label = _policy_label(path, used)
+        used.add(label)
+        columns.append(label)
+        per_ep = [_scored(e.traj, env.robot, float(e.traj.t[-1]) if (e.fell or e.nonfinite) else None) for e in eps]
+        results[label] = _mean_metrics(per_ep)
+        policies[label] = {"model": str(path), "env": summary["env"], "fall_rate": summary["fall_rate"]}
+    assert run_robot is not None
+    walk = run_walk(run_robot, gait, load_gains(), duration=duration, friction=friction, record_video=False)
+    results["spline_pid"] = _scored(walk.trajectory, run_robot, walk.fall_time)
     table = [
-        {"metric": label, "unit": unit, "spline_pid": _get(spline, path), "policy": _get(policy, path)}
-        for label, path, unit in ROWS
+        {"metric": label, "unit": unit, **{c: _get(results[c], path) for c in columns}} for label, path, unit in ROWS
     ]
     return {
         "friction": friction,
         "duration_s": duration,
-        "robot": env.robot.name,
+        "speed_mps": gait.speed if speed is None else speed,
+        "robot": run_robot.name,
         "scoring": (
-            f"eq. (4) with the policy's reward weights {env.weights.as_dict()}, every {env.frame_skip} physics steps; "
-            f"stride length: {STRIDE_RULE}"
+            f"eq. (4) with Table III's weights {rewards.PAPER_WEIGHTS.as_dict()} on every run's recorded trajectory, "
+            f"every 0.02 s; stride length: {STRIDE_RULE}"
         ),
-        "reward_weights": env.weights.as_dict(),
         "stride_rule": STRIDE_RULE,
-        "policy_model": str(model_path),
-        "policy_episodes": len(eps),
+        "columns": columns,
+        "policy_episodes": episodes,
+        "policies": policies,
         "table": table,
-        "spline_pid": spline,
-        "policy": {**summary, "gait": policy},
+        **results,
     }
 
 
+def env_kwargs_task(path: str | Path) -> Any:
+    """The walking-task block stored in a policy zip (None for a paper-task policy)."""
+    from biped.rl.algos import read_model_info
+
+    return read_model_info(path).env_kwargs.get("task")
+
+
+def _mean_metrics(per_episode: list[dict[str, Any]]) -> dict[str, Any]:
+    from biped.rl.evaluate import _mean_of
+
+    return {k: _mean_of([m.get(k) for m in per_episode]) for k in per_episode[0]}
+
+
+def _header(column: str) -> str:
+    return "spline + PID" if column == "spline_pid" else column
+
+
 def markdown_table(result: dict[str, Any]) -> str:
-    lines = ["| metric | unit | spline + PID | policy |", "|---|---|---|---|"]
+    cols = result["columns"]
+    lines = [
+        "| metric | unit | " + " | ".join(_header(c) for c in cols) + " |",
+        "|---|---|" + "---|" * len(cols),
+    ]
     for row in result["table"]:
-        cells = ["—" if row[k] is None else f"{row[k]:.4g}" for k in ("spline_pid", "policy")]
-        lines.append(f"| {row['metric']} | {row['unit']} | {cells[0]} | {cells[1]} |")
-    if "scoring" in result:
-        lines += ["", f"Both scored alike: {result['scoring']}."]
+        cells = ["—" if row[k] is None else f"{row[k]:.4g}" for k in cols]
+        lines.append(f"| {row['metric']} | {row['unit']} | " + " | ".join(cells) + " |")
+    lines += ["", f"All scored alike: {result['scoring']}."]
     return "\n".join(lines) + "\n"
 
 
@@ -183,9 +239,12 @@ def plot_comparison(result: dict[str, Any], path: str | Path) -> Path:
     rows = [r for r in result["table"] if r["metric"] in keep]
     cols = 3
     fig, axes = plt.subplots(int(np.ceil(len(rows) / cols)), cols, figsize=(10, 9.5), layout="constrained")
+    cols = result["columns"]
+    colors = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
     for ax, row in zip(axes.flat, rows, strict=False):
-        vals = [np.nan if row[k] is None else row[k] for k in ("spline_pid", "policy")]
-        ax.bar(["spline+PID", "policy"], np.nan_to_num(vals), color=["tab:blue", "tab:orange"])
+        vals = [np.nan if row[k] is None else row[k] for k in cols]
+        ax.bar([_header(c) for c in cols], np.nan_to_num(vals), color=colors[: len(cols)])
+        ax.tick_params(axis="x", labelsize=7)
         ax.set_title(f"{row['metric']} [{row['unit']}]", fontsize=9)
         for x, v in enumerate(vals):
             ax.text(
@@ -194,5 +253,5 @@ def plot_comparison(result: dict[str, Any], path: str | Path) -> Path:
         ax.grid(axis="y", alpha=0.3)
     for ax in list(axes.flat)[len(rows) :]:
         ax.axis("off")
-    fig.suptitle(f"Spline + PID walk vs trained policy (friction {result['friction']}, {result['duration_s']:.0f} s)")
+    fig.suptitle(f"Spline + PID walk vs trained policies (friction {result['friction']}, {result['duration_s']:.0f} s)")
     return save_figure(fig, path, dpi=110)

@@ -13,13 +13,16 @@ import yaml
 from pydantic import Field, model_validator
 
 from biped.configio import StrictModel, load_yaml, validate
+from biped.envs.walk_config import WalkTaskConfig
 from biped.errors import ConfigError
 from biped.io import atomic_write_text
 from biped.paths import CONFIG_DIR
 from biped.robot.config import RobotConfig
 
-Algo = Literal["ddpg", "td3", "sac"]
-ALGOS: tuple[Algo, ...] = ("ddpg", "td3", "sac")
+Algo = Literal["ddpg", "td3", "sac", "ppo"]
+ALGOS: tuple[Algo, ...] = ("ddpg", "td3", "sac", "ppo")
+#: Algorithms without a replay buffer (their checkpoints are the model alone).
+ON_POLICY: tuple[Algo, ...] = ("ppo",)
 #: ``sb3``: Stable-Baselines3 (PyTorch); ``sbx``: SBX, the same algorithms in JAX (faster on CPU).
 Backend = Literal["sb3", "sbx"]
 #: How n_envs envs are stepped (``biped.rl.algos.make_vec_env``).
@@ -32,6 +35,7 @@ DEFAULT_CONFIGS: dict[Algo, Path] = {
     "ddpg": CONFIG_DIR / "ddpg_paper.yaml",
     "td3": CONFIG_DIR / "td3.yaml",
     "sac": CONFIG_DIR / "sac.yaml",
+    "ppo": CONFIG_DIR / "walk.yaml",
 }
 
 PosFloat = Annotated[float, Field(gt=0.0)]
@@ -69,7 +73,9 @@ class RewardConfig(StrictModel):
 
 
 class EnvConfig(StrictModel):
-    """The environment the policy trains in (keywords of ``biped/BipedWalk-v0``)."""
+    """The environment the policy trains in: the paper's ``biped/BipedWalk-v0`` (``action_mode``, ``reward``), or,
+    when ``task`` is given, the walking task ``biped/BipedCommandWalk-v0`` (whose own ``task`` block holds its
+    action, observation, reward and randomization)."""
 
     mount: Literal["planar", "free"] = "planar"
     action_mode: Literal["position", "torque"] = "position"
@@ -81,14 +87,41 @@ class EnvConfig(StrictModel):
     # written in full into the run's config.yaml when training starts, so a run and its policies keep the physics
     # they were trained on.
     robot: RobotConfig | None = None
+    # The walking task (biped.envs.walk_config); None: the paper's task.
+    task: WalkTaskConfig | None = None
 
     @model_validator(mode="after")
     def _ordered(self) -> EnvConfig:
         if self.friction_low > self.friction_high:
             raise ValueError(f"friction_low ({self.friction_low}) must be <= friction_high ({self.friction_high})")
+        if self.task is not None:
+            for name, default in (("action_mode", "position"), ("reward", RewardConfig())):
+                if getattr(self, name) != default:
+                    raise ValueError(f"env.{name} belongs to the paper's task; the walking task's is in env.task")
+            self._bound_fits_joints(self.task)
         return self
 
+    def _bound_fits_joints(self, task: WalkTaskConfig) -> None:
+        from biped.robot.config import load_robot
+
+        robot = self.robot if self.robot is not None else load_robot()
+        span = robot.joint_upper - robot.joint_lower
+        for i, b in enumerate(task.action.bound):
+            if b > span[i]:
+                kind = ("hip", "knee", "ankle")[i]
+                raise ValueError(
+                    f"task.action.bound of the {kind} = {b} rad must be <= its joint range {span[i]:.3f} rad"
+                )
+
     def env_kwargs(self) -> dict[str, Any]:
+        if self.task is not None:
+            return {
+                "mount": self.mount,
+                "task": self.task,
+                "friction_range": (self.friction_low, self.friction_high),
+                "episode_duration": self.episode_duration,
+                **({} if self.robot is None else {"robot": self.robot}),
+            }
         return {
             "mount": self.mount,
             "action_mode": self.action_mode,
@@ -108,8 +141,23 @@ class NoiseConfig(StrictModel):
     dt: PosFloat = 0.01  # OU time step
 
 
+class PPOConfig(StrictModel):
+    """PPO's own hyperparameters (``hyper.ppo``; the shared ones, learning rate, gamma, batch size as the
+    minibatch, network, come from :class:`AlgoConfig`)."""
+
+    n_steps: PosInt = 256  # rollout length per env between updates
+    n_epochs: PosInt = 5
+    gae_lambda: Annotated[float, Field(ge=0.0, le=1.0)] = 0.95
+    clip_range: PosFloat = 0.2
+    ent_coef: NonNegFloat = 0.0
+    vf_coef: PosFloat = 0.5
+    max_grad_norm: PosFloat = 1.0
+    log_std_init: Annotated[float, Field(ge=-5.0, le=2.0)] = -1.0  # initial log std of the Gaussian policy
+    target_kl: PosFloat | None = None
+
+
 class AlgoConfig(StrictModel):
-    """Hyperparameters passed to the Stable-Baselines3 algorithm."""
+    """Hyperparameters passed to the Stable-Baselines3 algorithm (off-policy ones unused by PPO)."""
 
     learning_rate: PosFloat = 1e-3  # actor and critic
     gamma: Annotated[float, Field(gt=0.0, le=1.0)] = 0.99
@@ -122,6 +170,7 @@ class AlgoConfig(StrictModel):
     net_arch: list[PosInt] = Field(default_factory=lambda: [256, 128])  # hidden units, actor and critic alike
     activation: Literal["relu", "tanh"] = "relu"
     noise: NoiseConfig = NoiseConfig()
+    ppo: PPOConfig = PPOConfig()
     extra: dict[str, float | int | str | bool] = Field(default_factory=dict)  # other SB3 keywords (policy_delay ...)
 
 

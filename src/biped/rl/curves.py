@@ -134,3 +134,64 @@ def plot_learning_curve(curve: LearningCurve, path: str | Path, title: str = "DD
         a.grid(alpha=0.3)
     fig.tight_layout()
     return save_figure(fig, path, dpi=110)
+
+
+@dataclass(frozen=True)
+class WallTimeCurve:
+    """A run's fixed-seed evaluations against the wall time of its training."""
+
+    run: str
+    wall_s: NDArray[np.float64]
+    timesteps: NDArray[np.float64]
+    mean_return: NDArray[np.float64]
+    fall_rate: NDArray[np.float64]
+
+
+def wall_time_curve(run_dir: str | Path) -> WallTimeCurve:
+    """The evaluations of a run made since evaluations record their wall time (``eval/evaluations.npz``)."""
+    run = Path(run_dir)
+    npz = run / "eval" / "evaluations.npz"
+    if not npz.is_file():
+        raise BipedError(f"{npz}: no evaluations (is this a training run folder?)")
+    with np.load(npz) as z:
+        if "wall_s" not in z:
+            raise BipedError(f"{npz}: its evaluations carry no wall time (a run from before they were recorded)")
+        fell = z["fell"].astype(float)
+        return WallTimeCurve(
+            run=run.name,
+            wall_s=z["wall_s"].astype(float),
+            timesteps=z["timesteps"].astype(float),
+            mean_return=z["results"].mean(axis=1),
+            fall_rate=fell.mean(axis=1) if fell.size else np.zeros(0),
+        )
+
+
+def write_wall_time_csv(curves: list[WallTimeCurve], path: str | Path) -> Path:
+    lines = ["run,wall_s,timesteps,mean_eval_return,eval_fall_rate"]
+    for c in curves:
+        for w, t, r, f in zip(c.wall_s, c.timesteps, c.mean_return, c.fall_rate, strict=True):
+            lines.append(f"{c.run},{w:.1f},{t:.0f},{r:.6g},{f:.6g}")
+    return atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def plot_wall_time(curves: list[WallTimeCurve], path: str | Path, title: str) -> Path:
+    """Evaluation return (top) and fall rate (bottom) of several runs against wall time, minutes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
+    for c in curves:
+        axes[0].plot(c.wall_s / 60, c.mean_return, "o-", ms=3, label=c.run)
+        axes[1].plot(c.wall_s / 60, c.fall_rate, "o-", ms=3, label=c.run)
+    axes[0].set_ylabel("evaluation return (mean)")
+    axes[0].set_title(title)
+    axes[0].legend(fontsize=8)
+    axes[1].set_ylabel("evaluation fall rate")
+    axes[1].set_ylim(-0.02, 1.02)
+    axes[1].set_xlabel("training wall time, min")
+    for a in axes:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=110)

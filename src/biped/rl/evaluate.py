@@ -7,13 +7,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from biped.envs import ENV_ID
+from biped.envs import make_task_env
 from biped.envs.biped_walk import BipedWalkEnv
+from biped.envs.command_walk import BipedCommandWalkEnv
 from biped.envs.randomization import FrictionRange
+from biped.errors import ConfigError
 from biped.eval.metrics import gait_metrics
 from biped.rl.algos import load_policy
 from biped.robot.config import RobotConfig
@@ -74,7 +75,14 @@ def run_episode(env: BipedWalkEnv, policy: Any, seed: int, film: bool = False, f
     fell, nonfinite = bool(info["fell"]), bool(info["nonfinite"])
     traj = recorder.finish()
     fall_time = float(traj.t[-1]) if (fell or nonfinite) else None
-    metrics = gait_metrics(traj, env.robot, fall_time=fall_time)
+    if isinstance(env, BipedCommandWalkEnv):  # strides of the periodic walk, as biped walk measures them
+        t0, t1 = env.walking_window
+        metrics = gait_metrics(traj, env.robot, fall_time=fall_time, window=(t0 - 0.1, t1 + 0.1))
+        metrics["command_mps"] = env.command
+        metrics["walking_speed_mps"] = env.walking_speed()
+        metrics["pushes"] = [list(p) for p in info["randomization"]["pushes"]]
+    else:
+        metrics = gait_metrics(traj, env.robot, fall_time=fall_time)
     metrics["saturated_action_share"] = saturated / max(1, length * N_JOINTS)
     return Episode(
         seed=seed,
@@ -124,6 +132,7 @@ def summarize(episodes: list[Episode], control_dt: float) -> dict[str, Any]:
                 "friction": e.friction,
                 "distance_m": e.metrics["distance_m"],
                 "mean_speed_mps": e.metrics["mean_speed_mps"],
+                **{k: e.metrics[k] for k in ("command_mps", "walking_speed_mps", "pushes") if k in e.metrics},
             }
             for e in episodes
         ],
@@ -138,25 +147,53 @@ def evaluate(
     film_first: bool = True,
     env_overrides: dict[str, Any] | None = None,
     robot: RobotConfig | None = None,
+    speed: float | None = None,
+    push: float | None = None,
+    randomize: bool = False,
+    policy: Any = None,
 ) -> tuple[dict[str, Any], list[Episode], BipedWalkEnv]:
     """Evaluate the policy in ``model_path`` on ``episodes`` seeded episodes in the env it was trained in (with
     ``friction`` replacing its friction range when given, ``robot`` replacing its robot when given, and any
-    ``env_overrides`` keywords). Returns the summary, the episodes and the env."""
+    ``env_overrides`` keywords). Returns the summary, the episodes and the env.
+
+    A walking-task policy is evaluated on :func:`~biped.envs.walk_config.evaluation_task`: the nominal robot
+    (``randomize``: its training randomization), at the command ``speed`` when given, with one push of ``push`` N·s
+    when given. ``policy`` replaces the zip's policy (e.g. :class:`ZeroResidual`: the spline walk alone)."""
     model, env_kwargs = load_policy(model_path)
     env_kwargs.update(env_overrides or {})
+    if "task" in env_kwargs:
+        from biped.envs.walk_config import evaluation_task
+
+        env_kwargs["task"] = evaluation_task(env_kwargs["task"], speed, push, randomize)
+    elif speed is not None or push is not None:
+        raise ConfigError(f"{model_path}: --speed and --push need a walking-task policy (the paper's has no command)")
     if friction is not None:
         env_kwargs["friction_range"] = friction
     if robot is not None:
         env_kwargs["robot"] = robot
-    env = gym.make(ENV_ID, **env_kwargs).unwrapped
+    env = make_task_env(env_kwargs).unwrapped
     assert isinstance(env, BipedWalkEnv)
-    eps = [run_episode(env, model, seed + i, film=film_first and i == 0) for i in range(episodes)]
+    actor = model if policy is None else policy
+    eps = [run_episode(env, actor, seed + i, film=film_first and i == 0) for i in range(episodes)]
     summary = {"model": str(model_path), "env": _describe(env_kwargs), **summarize(eps, env.control_dt)}
     return summary, eps, env
 
 
+class ZeroResidual:
+    """A "policy" that always outputs 0: in the walking task's residual mode, the spline + PID walk alone."""
+
+    def __init__(self, n_actions: int = N_JOINTS) -> None:
+        self.n = n_actions
+
+    def predict(self, obs: Any, deterministic: bool = True) -> tuple[NDArray[np.float32], None]:
+        return np.zeros(self.n, np.float32), None
+
+
 def _describe(env_kwargs: dict[str, Any]) -> dict[str, Any]:
     out = dict(env_kwargs)
+    task = out.get("task")
+    if task is not None and hasattr(task, "model_dump"):
+        out["task"] = task.model_dump(mode="json")
     if isinstance(out.get("robot"), RobotConfig):
         out["robot"] = out["robot"].name
     elif isinstance(out.get("robot"), dict):

@@ -30,8 +30,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
-from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from biped.errors import BipedError
@@ -57,7 +57,7 @@ from biped.rl.callbacks import (
     list_checkpoints,
     save_checkpoint,
 )
-from biped.rl.config import TrainConfig, load_train_config, save_config
+from biped.rl.config import ON_POLICY, TrainConfig, load_train_config, save_config
 from biped.rl.signals import graceful_stop
 from biped.robot.config import load_robot
 
@@ -151,7 +151,7 @@ def _callbacks(cfg: TrainConfig, out: Path, log: _RunLog, stop: Any, progress: b
     return cbs
 
 
-def _learn(model: OffPolicyAlgorithm, cfg: TrainConfig, out: Path, log: _RunLog, progress: bool) -> Path:
+def _learn(model: BaseAlgorithm, cfg: TrainConfig, out: Path, log: _RunLog, progress: bool) -> Path:
     """Train up to ``cfg.timesteps`` in total; on a stop request or at the end, checkpoint and return it."""
     remaining = cfg.timesteps - model.num_timesteps
     with graceful_stop() as stop:
@@ -182,7 +182,8 @@ def train(cfg: TrainConfig, out: str | Path, progress: bool = True) -> Path:
     out = Path(out)
     if (out / CONFIG_FILE).exists():
         raise RunDirError(f"{out} already holds a run; resume it with --resume {out} or choose another --out")
-    vec_train_freq(cfg.hyper.train_freq, cfg.hyper.gradient_steps, cfg.n_envs)  # refuse before writing anything
+    if cfg.algo not in ON_POLICY:
+        vec_train_freq(cfg.hyper.train_freq, cfg.hyper.gradient_steps, cfg.n_envs)  # refuse before writing anything
     if cfg.env.robot is None:  # pin the physics the run trains on (config.yaml, and every model zip's env keywords)
         cfg = cfg.model_copy(update={"env": cfg.env.model_copy(update={"robot": load_robot()})})
     out.mkdir(parents=True, exist_ok=True)
@@ -205,15 +206,17 @@ def resume(out: str | Path, timesteps: int | None = None, progress: bool = True)
     if timesteps is not None:
         cfg = cfg.model_copy(update={"timesteps": timesteps})
         save_config(cfg, out / CONFIG_FILE)
-    ckpts = list_checkpoints(out / "checkpoints")
+    on_policy = cfg.algo in ON_POLICY
+    ckpts = list_checkpoints(out / "checkpoints", with_buffer=not on_policy)
     if not ckpts:
-        raise RunDirError(f"{out}: no checkpoint with a replay buffer to resume from")
+        raise RunDirError(f"{out}: no checkpoint{'' if on_policy else ' with a replay buffer'} to resume from")
     zip_path, buf_path = checkpoint_paths(out / "checkpoints", ckpts[-1])
     seed_everything(cfg.seed + ckpts[-1], cfg.torch_threads)
     env = make_vec_env(cfg.env.env_kwargs(), cfg.n_envs, seed=cfg.seed + ckpts[-1], kind=cfg.vec_env)
     model, _ = load_policy(zip_path, env=env)
     model.tensorboard_log = str(out / "tb")
-    model.load_replay_buffer(buf_path)
+    if not on_policy:
+        model.load_replay_buffer(buf_path)  # type: ignore[attr-defined]
     tag_model(model, cfg.algo, cfg.env.env_kwargs(), cfg.backend)
     log = _RunLog(out, cfg)
     return _learn(model, cfg, out, log, progress)

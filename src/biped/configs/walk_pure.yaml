@@ -1,0 +1,42 @@
+# The walking task with a pure policy: configs/walk.yaml with the action as joint angles about the standing pose
+# (no spline gait under it) and without the reference gait in the observation. The same task, reward and budget as
+# the hybrid controller, to say whether the residual is what makes it walk (docs/RESULTS.md).
+algo: ppo
+backend: sbx
+n_envs: 8
+vec_env: shm
+timesteps: 1000000
+seed: 0
+env:
+  mount: planar
+  friction_low: 0.5
+  friction_high: 1.0
+  episode_duration: 20.0
+  task:
+    command: {low: 0.0, high: 0.5, levels: 11}     # m/s, one reference gait per level; 0.23 = configs/gait.yaml
+    fast_gait: {speed: 0.5, period: 1.2, hip_height: 0.56, double_support_fraction: 0.1, start_duration: 1.5}
+    action: {mode: pure, bound: [0.8, 1.2, 0.8]}   # rad at |a| = 1 for hip, knee, ankle
+    observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock]
+    reward: {tracking: 1.0, tracking_sigma: 0.15, alive: 0.5, lateral: 10.0, vertical: 2.0, orientation: 2.0,
+             pitch: 1.0, roll: 1.0, yaw: 1.0, vertical_accel: 0.005, control: 0.02, action_rate: 0.02}
+    randomization:
+      mass_scale: {low: 0.9, high: 1.1}         # x each link's mass and inertia
+      motor_strength: {low: 0.85, high: 1.15}   # x each servo's torque
+      latency: {low: 0.0, high: 0.02}           # s, up to one control step
+      noise: {joint_pos: 0.005, joint_vel: 0.1, imu_quat: 0.01, imu_gyro: 0.05, imu_accel: 0.3}
+      push: {per_episode: 2, impulse: {low: 0.0, high: 2.5}, duration: 0.1}   # N·s on the waist, ± x
+    reset_noise: 0.02
+hyper:
+  learning_rate: 0.0003
+  gamma: 0.99
+  batch_size: 512                # PPO minibatch
+  net_arch: [256, 256]
+  activation: tanh
+  ppo: {n_steps: 256, n_epochs: 5, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
+        max_grad_norm: 1.0, log_std_init: -2.0}
+checkpoint_freq: 100000
+keep_buffers: 1
+eval_freq: 50000
+eval_episodes: 5
+eval_seed: 1000000
+torch_threads: 1

@@ -1,0 +1,353 @@
+"""``biped/BipedCommandWalk-v0``: walk at a commanded speed, the hybrid spline + RL controller of the paper's §VI.
+
+The paper's task (:class:`biped.envs.biped_walk.BipedWalkEnv`) stays as it is; this one shares its robot, servos,
+fall test and rendering and changes what a controller is asked for and what it sees (``docs/rl.md``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from biped.control.pid import GainsConfig
+from biped.envs.biped_walk import BipedWalkEnv
+from biped.envs.perturbations import MassScaler, MotorStrength, PushApplier, draw_pushes
+from biped.envs.randomization import PAPER_FRICTION, FrictionRange
+from biped.envs.walk_config import ACTOR_OBSERVATIONS, WalkTaskConfig
+from biped.envs.walk_rewards import WALK_TERM_KEYS, eq4_weights, walk_terms, walk_total
+from biped.gait.library import SampledGait, gait_params_for_speed, sampled_gait
+from biped.gait.params import GaitParams, load_gait
+from biped.robot import names
+from biped.robot.config import RobotConfig
+from biped.robot.mjcf import Mount
+from biped.sim.simulator import CONTACT_THRESHOLD_N
+
+#: Scale of each observation block (the network sees value × scale): velocities and the command to order one.
+OBS_SCALE: dict[str, float] = {"joint_vel": 0.1, "imu_gyro": 0.25, "imu_accel": 1.0 / 9.81, "command": 2.0}
+#: Last push start before the reference walk's stop, s (a push during the stop tests the stop, not the walk).
+PUSH_MARGIN = 1.0
+
+
+def command_levels(low: float, high: float, levels: int, default: float) -> tuple[float, ...]:
+    """The commanded speeds of training: ``levels`` evenly spaced in ``[low, high]``, with the level nearest the
+    reference gait's own speed moved onto it (so that its reference is exactly ``configs/gait.yaml``'s)."""
+    if levels == 1 or high == low:
+        return (low,)
+    grid = np.linspace(low, high, levels)
+    if low <= default <= high:
+        grid[int(np.argmin(np.abs(grid - default)))] = default
+    return tuple(float(v) for v in grid)
+
+
+class BipedCommandWalkEnv(BipedWalkEnv):
+    """Walk forward at a commanded speed for ``episode_duration`` s (``task``: :class:`WalkTaskConfig`).
+
+    ## Reference gait
+    Per episode a speed is drawn from :func:`command_levels` (0 = walking in place; the default 0.23 m/s is
+    ``configs/gait.yaml``'s gait exactly) and its spline walk is planned for the episode (start, periodic walk,
+    stop; :mod:`biped.gait.library`).
+
+    ## Action space
+    ``Box(-1, 1, (6,))``. ``action.mode = residual`` (default): joint offsets ``a·bound`` added to the reference
+    gait's angles at every physics step, the reference's velocity as ``q̇_ref``, tracked by the Table II PID at the
+    physics rate: with ``a = 0`` the env runs ``biped walk`` exactly. ``pure``: joint angles ``q_home + a·bound``
+    (``q_home`` the spline walk's standing pose, clipped to the limits) with zero reference velocity, no gait.
+    A new action reaches the servos after the episode's latency (0 to one control step).
+
+    ## Observation space
+    The blocks of ``task.observation`` in order (:data:`ACTOR_OBSERVATIONS`, sensors and controller state only,
+    scaled by :data:`OBS_SCALE`, with the configured sensor noise). No world-frame CoM quantity is observed.
+
+    ## Rewards
+    :mod:`biped.envs.walk_rewards`, each term in ``info``.
+
+    ## Randomization
+    Per episode, inside the configured ranges and reported in ``info``: floor friction, each link's mass scale,
+    each servo's strength, the latency, and the pushes (times and impulses); sensor noise every step.
+
+    ## Episode end
+    As the paper's task: a fall or a non-finite state terminates, ``episode_duration`` truncates.
+    """
+
+    def __init__(
+        self,
+        robot: RobotConfig | dict[str, Any] | None = None,
+        mount: Mount = "planar",
+        task: WalkTaskConfig | dict[str, Any] | None = None,
+        friction_range: tuple[float, float] | FrictionRange = (PAPER_FRICTION.low, PAPER_FRICTION.high),
+        episode_duration: float = 20.0,
+        gait: GaitParams | dict[str, Any] | None = None,
+        gains: GainsConfig | None = None,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (480, 640),
+    ) -> None:
+        self.task = (
+            WalkTaskConfig() if task is None else task if isinstance(task, WalkTaskConfig) else WalkTaskConfig(**task)
+        )
+        w = self.task.reward
+        super().__init__(
+            robot=robot,
+            mount=mount,
+            action_mode="position",
+            episode_duration=episode_duration,
+            lateral_weight=w.lateral,
+            vertical_weight=w.vertical,
+            orientation_weight=w.orientation,
+            pitch_weight=w.pitch,
+            roll_weight=w.roll,
+            yaw_weight=w.yaw,
+            vertical_accel_weight=w.vertical_accel,
+            control_weight=w.control,
+            forward_weight=0.0,
+            friction_range=friction_range,
+            reset_noise_scale=self.task.reset_noise,
+            gains=gains,
+            render_mode=render_mode,
+            render_size=render_size,
+        )
+        self.weights = eq4_weights(w)
+        self.episode_duration = float(episode_duration)
+        self.gait_base = load_gait() if gait is None else gait if isinstance(gait, GaitParams) else GaitParams(**gait)
+        c = self.task.command
+        self.speeds = command_levels(c.low, c.high, c.levels, self.gait_base.speed)
+        bound = np.tile(np.asarray(self.task.action.bound, dtype=float), 2)
+        span = self.q_upper - self.q_lower
+        if np.any(bound > span):
+            j = int(np.argmax(bound > span))
+            raise ValueError(
+                f"action.bound of {names.JOINT_NAMES[j]} = {bound[j]} rad exceeds its joint range {span[j]:.3f} rad"
+            )
+        self.residual_bound = bound
+        self.masses = MassScaler(self.sim.model)
+        self.motors = MotorStrength(self.sim.model)
+        self.pusher = PushApplier(self.sim)
+        self.obs_names = self.task.observation
+        self.observation_space = spaces.Box(-np.inf, np.inf, (self.task.observation_size(),), np.float32)
+
+        for v in self.speeds:  # plan every level now (about a second each, once per process), not mid-training
+            self.gait_for(v)
+        self.gait: SampledGait = self.gait_for(self.gait_base.speed)
+        self.command = self.gait.speed
+        #: The pose the pure action is centred on: the spline walk's standing start.
+        self.q_home = self.gait.q[0].copy()
+        self._k = 0  # physics steps since reset: the index into the reference
+        self._latency_steps = 0
+        self._offset = np.zeros(names.N_JOINTS)  # joint offsets (residual) or targets (pure) now applied
+        self._prev_action = np.zeros(names.N_JOINTS)
+        self._randomization: dict[str, Any] = {}
+        self._window_x: list[float | None] = [None, None]
+
+    # ------------------------------------------------------------------ reference
+    def gait_for(self, speed: float) -> SampledGait:
+        """The reference walk at ``speed`` m/s for one episode (planned once per process and speed)."""
+        f = self.task.fast_gait
+        params = gait_params_for_speed(
+            self.gait_base, speed, f.speed, f.period, f.hip_height, f.double_support_fraction, f.start_duration
+        )
+        return sampled_gait(self.robot, params, self.episode_duration, speed)
+
+    @property
+    def walking_window(self) -> tuple[float, float]:
+        """The episode's periodic-walking interval (the reference's), s."""
+        return self.gait.t_start, self.gait.t_stop
+
+    def _control_targets(
+        self, old: NDArray[np.float64], new: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The servo references of the next ``frame_skip`` physics steps: the old action's for the latency steps,
+        then the new one's, on the reference gait (residual) or alone (pure), ``(frame_skip, 6)`` each."""
+        n, d, g = self.frame_skip, self._latency_steps, self.gait
+        offsets = np.empty((n, names.N_JOINTS))
+        offsets[:d], offsets[d:] = old, new
+        if self.task.action.mode == "pure":
+            return offsets, np.zeros((n, names.N_JOINTS))
+        k = np.minimum(np.arange(self._k, self._k + n), len(g.q) - 1)
+        q = np.minimum(np.maximum(g.q[k] + offsets, self.q_lower), self.q_upper)
+        return q, g.qd[k]
+
+    def _action_offset(self, a: NDArray[np.float64]) -> NDArray[np.float64]:
+        if self.task.action.mode == "residual":
+            return a * self.residual_bound
+        return np.minimum(np.maximum(self.q_home + a * self.residual_bound, self.q_lower), self.q_upper)
+
+    # ------------------------------------------------------------------ observation
+    def _observation(self, rpy: NDArray[np.float64] | None = None) -> NDArray[np.float32]:
+        sim, rng, noise = self.sim, self.np_random, self.task.randomization.noise
+        parts: list[NDArray[np.float64]] = []
+        t = sim.time
+        for name in self.obs_names:
+            if name in ("joint_pos", "joint_vel", "imu_quat", "imu_gyro", "imu_accel"):
+                if name == "joint_pos":
+                    v = sim.joint_pos()
+                elif name == "joint_vel":
+                    v = sim.joint_vel()
+                else:
+                    v = sim.imu()[name.removeprefix("imu_")]
+                sd = getattr(noise, name)
+                if sd > 0:
+                    v = v + rng.normal(0.0, sd, v.shape)
+                if name == "imu_quat":
+                    v = v / max(float(np.linalg.norm(v)), 1e-9)
+            elif name == "foot_touch":
+                v = (sim.foot_forces() > CONTACT_THRESHOLD_N).astype(float)
+            elif name == "prev_action":
+                v = self._prev_action
+            elif name == "command":
+                v = np.array([self.command])
+            elif name == "clock":
+                phi = 2.0 * math.pi * self.gait.phase(t)
+                v = np.array([math.sin(phi), math.cos(phi)])
+            else:  # gait_ref
+                v = self.gait.q[min(self._k, len(self.gait.q) - 1)]
+            parts.append(v * OBS_SCALE.get(name, 1.0))
+        obs = np.concatenate(parts).astype(np.float32)
+        assert obs.shape[0] == sum(ACTOR_OBSERVATIONS[n] for n in self.obs_names)
+        return obs
+
+    # ------------------------------------------------------------------ gym API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """``options={"speed": v}`` fixes this episode's command (any value the fast gait covers)."""
+        super(BipedWalkEnv, self).reset(seed=seed)
+        rng, r = self.np_random, self.task.randomization
+        speed = None if options is None else options.get("speed")
+        self.command = float(self.speeds[int(rng.integers(len(self.speeds)))] if speed is None else speed)
+        self.gait = self.gait_for(self.command)
+        self.friction = self.friction_range.sample(rng)
+        self.sim.set_friction(self.friction)
+        mass = rng.uniform(r.mass_scale.low, r.mass_scale.high, len(self.masses.ids))
+        motor = rng.uniform(r.motor_strength.low, r.motor_strength.high, names.N_JOINTS)
+        self.masses.apply(mass)
+        self.motors.apply(motor, self.servos.gains.kp, self.servos.gains.kd)
+        latency = float(rng.uniform(r.latency.low, r.latency.high))
+        self._latency_steps = min(self.frame_skip, round(latency / self.sim.dt))
+        t0, t1 = self.gait.t_start, self.gait.t_stop - PUSH_MARGIN
+        if t1 <= t0:  # a walk too short for the margin: anywhere in its walking phase
+            t1 = self.gait.t_stop
+        pushes = draw_pushes(
+            rng, r.push.per_episode, (t0, t1), (r.push.impulse.low, r.push.impulse.high), r.push.duration
+        )
+        self.pusher.reset(pushes)
+        self._randomization = {
+            "command_mps": self.command,
+            "friction": self.friction,
+            "mass_scale": mass.tolist(),
+            "motor_strength": motor.tolist(),
+            "latency_s": self._latency_steps * self.sim.dt,
+            "pushes": [(p.t0, p.impulse) for p in pushes],
+        }
+
+        q0 = self.gait.q[0]
+        if self.reset_noise_scale > 0:
+            q0 = q0 + rng.uniform(-self.reset_noise_scale, self.reset_noise_scale, names.N_JOINTS)
+        q0 = np.clip(q0, self.q_lower, self.q_upper)
+        self.sim.reset(q0, x=self.gait.waist_x0, pitch=self.gait_base.waist_pitch)
+        self.servos.reset()
+        self._steps, self._k = 0, 0
+        self._prev_action = np.zeros(names.N_JOINTS)
+        self._offset = self._action_offset(self._prev_action)
+        self._q_ref = self._control_targets(self._offset, self._offset)[0][0]
+        self._x0 = float(self.sim.com_pos()[0])
+        self._x_last = self._x0
+        self._vz_prev = float(self.sim.com_vel()[2])
+        self._window_x = [None, None]
+        obs = self._observation()
+        self._last_obs = obs
+        return obs, self._info(fell=False, nonfinite=False, healthy=True)
+
+    def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        a = np.asarray(action, dtype=np.float64).reshape(names.N_JOINTS)
+        self._steps += 1
+        truncated = self._steps >= self.max_steps
+        if not np.isfinite(a).all():
+            return self._blown_up()
+        a = np.minimum(np.maximum(a, -1.0), 1.0)
+        sim, servos, hook, pusher = self.sim, self.servos, self.substep_hook, self.pusher
+        new, old = self._action_offset(a), self._offset
+        x_before, com_before = float(sim.com_pos()[0]), self.gait.com_x[min(self._k, len(self.gait.com_x) - 1)]
+        t = sim.time
+        q_refs, qd_refs = self._control_targets(old, new)
+        if hook is None and not pusher.any_during(t, t + self.control_dt) and pusher.force == 0.0:
+            servos.track_each(q_refs, qd_refs)
+            self._k += self.frame_skip
+        else:  # one physics step at a time: the push switches on and off between steps, the hook records each
+            for j in range(self.frame_skip):
+                pusher.update(sim.time)
+                servos.track_each(q_refs[j : j + 1], qd_refs[j : j + 1])
+                self._k += 1
+                if hook is not None:
+                    hook(sim, q_refs[j])
+            pusher.update(sim.time)
+        self._q_ref = q_refs[-1]
+        self._offset = new
+        rpy = sim.waist_rpy()
+        healthy = self.is_healthy(rpy)
+        if not healthy and not sim.is_finite():
+            return self._blown_up()
+        com_vel = sim.com_vel()
+        x_now = float(sim.com_pos()[0])
+        k_ref = min(self._k, len(self.gait.com_x) - 1)
+        v = (x_now - x_before) / self.control_dt
+        v_target = (self.gait.com_x[k_ref] - com_before) / self.control_dt
+        terms = walk_terms(
+            self.task.reward,
+            self.weights,
+            v,
+            float(v_target),
+            com_vel,
+            self._vz_prev,
+            rpy,
+            a,
+            self._prev_action,
+            self.control_dt,
+            healthy,
+        )
+        self._vz_prev = float(com_vel[2])
+        self._prev_action = a
+        self._track_window(sim.time, x_now)
+        reward = walk_total(terms)
+        obs = self._observation(rpy)
+        self._last_obs = obs
+        info = self._info(fell=not healthy, nonfinite=False, healthy=healthy)
+        info.update(terms)
+        info["speed_mps"] = v
+        info["target_speed_mps"] = float(v_target)
+        info["push_force_n"] = pusher.force
+        return obs, reward, not healthy, truncated and healthy, info
+
+    def _track_window(self, t: float, x: float) -> None:
+        """CoM x when the walking window opens and (last seen) before it closes: the walking speed."""
+        t0, t1 = self.walking_window
+        if self._window_x[0] is None and t >= t0:
+            self._window_x[0] = x
+            self._window_t0 = t
+        if self._window_x[0] is not None and t <= t1:
+            self._window_x[1] = x
+            self._window_t1 = t
+
+    def walking_speed(self) -> float | None:
+        """Mean CoM speed over the walking window so far (None before it opens), m/s."""
+        x0, x1 = self._window_x
+        if x0 is None or x1 is None or self._window_t1 <= self._window_t0:
+            return None
+        return (x1 - x0) / (self._window_t1 - self._window_t0)
+
+    def _blown_up(self) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        """End the episode cleanly on a non-finite state: last finite observation, zero reward."""
+        self.pusher.set(0.0)
+        info = self._info(fell=False, nonfinite=True, healthy=False, finite=False)
+        info.update(dict.fromkeys(WALK_TERM_KEYS, 0.0))
+        return self._last_obs.copy(), 0.0, True, False, info
+
+    def _info(self, fell: bool, nonfinite: bool, healthy: bool, finite: bool = True) -> dict[str, Any]:
+        info = super()._info(fell, nonfinite, healthy, finite)
+        info["command_mps"] = self.command
+        info["phase"] = self.gait.phase(self.sim.time)
+        info["randomization"] = self._randomization
+        info["walking_speed_mps"] = self.walking_speed()
+        return info

@@ -1,0 +1,214 @@
+"""The walking task's settings (``task:`` of ``configs/walk.yaml``): command, action, observation, reward and
+randomization, each a typed block whose bad values fail in one line naming the field and the allowed range.
+
+Defaults are the shipped task (``docs/rl.md`` explains each choice); every range is sampled per episode unless said.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from biped.configio import StrictModel, validate
+
+NonNeg = Annotated[float, Field(ge=0.0)]
+Pos = Annotated[float, Field(gt=0.0)]
+
+#: What the actor may observe: the robot's own sensors and controller state (name: size).
+ACTOR_OBSERVATIONS: dict[str, int] = {
+    "joint_pos": 6,  # joint encoders, rad
+    "joint_vel": 6,  # joint encoder velocities, rad/s (scaled by 0.1)
+    "imu_quat": 4,  # waist IMU orientation (w, x, y, z)
+    "imu_gyro": 3,  # waist IMU angular velocity, sensor frame, rad/s (scaled by 0.25)
+    "imu_accel": 3,  # waist IMU specific force, sensor frame, in g
+    "foot_touch": 2,  # foot touch sensors, 1 when the normal force is above 1 N
+    "prev_action": 6,  # the action of the previous control step
+    "command": 1,  # commanded forward speed, m/s (scaled by 2)
+    "clock": 2,  # sin, cos of the reference gait's cycle phase
+    "gait_ref": 6,  # the reference gait's joint angles now (a function of the command and the time), rad
+}
+#: World-frame quantities a robot cannot measure: refused for the actor (named so that the error says why).
+WORLD_QUANTITIES = ("com_pos", "com_vel", "waist_pos", "waist_linvel", "friction", "distance")
+DEFAULT_OBSERVATION = tuple(ACTOR_OBSERVATIONS)
+
+
+class RangeModel(StrictModel):
+    """A closed interval ``[low, high]`` of a per-episode draw; ``low == high`` fixes the value."""
+
+    low: float
+    high: float
+
+    @model_validator(mode="after")
+    def _ordered(self) -> RangeModel:
+        if self.low > self.high:
+            raise ValueError(f"low ({self.low}) must be <= high ({self.high})")
+        return self
+
+
+class CommandConfig(StrictModel):
+    """Commanded forward speed, m/s: drawn per episode from ``levels`` evenly spaced values in ``[low, high]``
+    (each level is one precomputed reference gait; ``biped eval --speed`` evaluates at any value in between)."""
+
+    low: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+    high: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
+    levels: Annotated[int, Field(ge=1, le=51)] = 11
+
+    @model_validator(mode="after")
+    def _ordered(self) -> CommandConfig:
+        if self.low > self.high:
+            raise ValueError(f"command.low ({self.low}) must be <= command.high ({self.high})")
+        return self
+
+
+class FastGaitConfig(StrictModel):
+    """The reference gait at the top speed; between the paper's gait (``configs/gait.yaml``, 0.23 m/s) and this one
+    the period, hip height, double-support share and start duration are interpolated linearly in speed, and the
+    stride is speed × period. Below 0.23 m/s the paper's gait is kept with a shorter stride."""
+
+    speed: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
+    period: Annotated[float, Field(gt=0.2, le=10.0)] = 1.2
+    hip_height: Annotated[float, Field(gt=0.2, le=1.0)] = 0.56
+    double_support_fraction: Annotated[float, Field(ge=0.05, le=0.8)] = 0.1
+    start_duration: Annotated[float, Field(ge=0.2, le=10.0)] = 1.5
+
+
+class ActionConfig(StrictModel):
+    """``residual``: offsets added to the reference gait's joint angles, ``bound`` rad at ±1 per joint kind (hip,
+    knee, ankle); ``pure``: joint angles themselves, ``bound`` rad at ±1 about the standing pose, no reference."""
+
+    mode: Literal["residual", "pure"] = "residual"
+    bound: tuple[Pos, Pos, Pos] = (0.3, 0.3, 0.3)
+
+
+class WalkRewardConfig(StrictModel):
+    """Weights of the walking reward (``biped.envs.walk_rewards``), per second: speed tracking and alive, eq. (4)'s
+    penalties with smaller weights, and an action-rate penalty."""
+
+    tracking: NonNeg = 1.0  # × exp(-(v - v_target)² / sigma²)
+    tracking_sigma: Pos = 0.15  # m/s
+    alive: NonNeg = 0.5  # while upright
+    lateral: NonNeg = 10.0  # eq. (4) b2, per (m/s)²
+    vertical: NonNeg = 2.0  # b3, per (m/s)²
+    orientation: NonNeg = 2.0  # b4
+    pitch: NonNeg = 1.0  # b5
+    roll: NonNeg = 1.0  # b6
+    yaw: NonNeg = 1.0  # b7
+    vertical_accel: NonNeg = 0.005  # b8, per m/s²
+    control: NonNeg = 0.02  # b9, per unit² of action
+    action_rate: NonNeg = 0.02  # per unit² of action change between control steps
+
+
+class NoiseConfig(StrictModel):
+    """Standard deviations of the Gaussian noise on the actor's sensors (drawn every control step)."""
+
+    joint_pos: NonNeg = 0.005  # rad
+    joint_vel: NonNeg = 0.1  # rad/s
+    imu_quat: NonNeg = 0.01  # per quaternion component (renormalized)
+    imu_gyro: NonNeg = 0.05  # rad/s
+    imu_accel: NonNeg = 0.3  # m/s²
+
+
+class PushConfig(StrictModel):
+    """Horizontal pushes on the waist: ``per_episode`` of them at uniformly random times of the walking phase, each
+    ``duration`` s long with an impulse drawn from ``impulse`` (N·s), forward or backward with equal chance."""
+
+    per_episode: Annotated[int, Field(ge=0, le=20)] = 2
+    impulse: RangeModel = RangeModel(low=0.0, high=2.5)
+    duration: Annotated[float, Field(gt=0.0, le=1.0)] = 0.1
+
+    @field_validator("impulse")
+    @classmethod
+    def _non_negative(cls, v: RangeModel) -> RangeModel:
+        if v.low < 0:
+            raise ValueError(f"impulse.low must be >= 0 N·s (got {v.low})")
+        return v
+
+
+class RandomizationConfig(StrictModel):
+    """Per-episode randomization beyond the floor friction (``friction_low/high`` of the env block)."""
+
+    mass_scale: RangeModel = RangeModel(low=0.9, high=1.1)  # each link's mass and inertia, ×
+    motor_strength: RangeModel = RangeModel(low=0.85, high=1.15)  # each servo's torque (stall, gains, back-EMF), ×
+    latency: RangeModel = RangeModel(low=0.0, high=0.02)  # s before a new action reaches the servos (≤ 1 step)
+    noise: NoiseConfig = NoiseConfig()
+    push: PushConfig = PushConfig()
+
+    @model_validator(mode="after")
+    def _ranges(self) -> RandomizationConfig:
+        for name in ("mass_scale", "motor_strength"):
+            r: RangeModel = getattr(self, name)
+            if not 0.1 <= r.low <= r.high <= 10.0:
+                raise ValueError(f"{name} must lie in [0.1, 10] (got {r.low}..{r.high})")
+        if self.latency.low < 0:
+            raise ValueError(f"latency.low must be >= 0 s (got {self.latency.low})")
+        return self
+
+
+class WalkTaskConfig(StrictModel):
+    """The walking task (``biped/BipedCommandWalk-v0``)."""
+
+    command: CommandConfig = CommandConfig()
+    fast_gait: FastGaitConfig = FastGaitConfig()
+    action: ActionConfig = ActionConfig()
+    observation: tuple[str, ...] = DEFAULT_OBSERVATION
+    reward: WalkRewardConfig = WalkRewardConfig()
+    randomization: RandomizationConfig = RandomizationConfig()
+    reset_noise: Annotated[float, Field(ge=0.0, le=0.2)] = 0.02  # rad, joint angles at reset, U(-x, x)
+
+    @field_validator("observation")
+    @classmethod
+    def _known(cls, names: tuple[str, ...]) -> tuple[str, ...]:
+        if not names:
+            raise ValueError("observation must name at least one block")
+        for n in names:
+            if n in WORLD_QUANTITIES:
+                raise ValueError(
+                    f"{n!r} is a world-frame quantity the robot cannot sense; the actor sees only "
+                    f"{', '.join(ACTOR_OBSERVATIONS)}"
+                )
+            if n not in ACTOR_OBSERVATIONS:
+                raise ValueError(f"unknown observation {n!r}; allowed: {', '.join(ACTOR_OBSERVATIONS)}")
+        if len(set(names)) != len(names):
+            raise ValueError("observation names a block twice")
+        return names
+
+    @model_validator(mode="after")
+    def _fast_speed(self) -> WalkTaskConfig:
+        if self.command.high > self.fast_gait.speed + 1e-9:
+            raise ValueError(
+                f"command.high ({self.command.high} m/s) must be <= fast_gait.speed ({self.fast_gait.speed} m/s)"
+            )
+        return self
+
+    def observation_size(self) -> int:
+        return sum(ACTOR_OBSERVATIONS[n] for n in self.observation)
+
+
+#: Randomization off: the nominal robot, exact sensors, no latency, no pushes.
+NO_RANDOMIZATION = RandomizationConfig(
+    mass_scale=RangeModel(low=1.0, high=1.0),
+    motor_strength=RangeModel(low=1.0, high=1.0),
+    latency=RangeModel(low=0.0, high=0.0),
+    noise=NoiseConfig(joint_pos=0.0, joint_vel=0.0, imu_quat=0.0, imu_gyro=0.0, imu_accel=0.0),
+    push=PushConfig(per_episode=0),
+)
+
+
+def evaluation_task(
+    task: WalkTaskConfig, speed: float | None = None, push: float | None = None, randomize: bool = False
+) -> WalkTaskConfig:
+    """The task a policy is evaluated in: the nominal robot (``randomize``: the training randomization of masses,
+    motors, latency and sensor noise), no random pushes but, with ``push``, one push of that impulse (N·s) at a
+    random time of the walking phase, and, with ``speed``, that one command (m/s)."""
+    data = task.model_dump()
+    r = task.randomization if randomize else NO_RANDOMIZATION
+    r = r.model_copy(update={"push": PushConfig(per_episode=0)})
+    if push is not None:
+        r = r.model_copy(
+            update={"push": PushConfig(per_episode=1, impulse=RangeModel(low=push, high=push), duration=0.1)}
+        )
+    data["randomization"] = r.model_dump()
+    if speed is not None:
+        data["command"] = {"low": speed, "high": speed, "levels": 1}
+    return validate(WalkTaskConfig, data, "evaluation task")

@@ -1,0 +1,84 @@
+"""The walking task's reward, term by term; the reward is exactly the sum of :data:`WALK_TERM_KEYS`' values.
+
+Every weight is per second: each term is its rate times the control step (0.02 s), as legged_gym scales its terms,
+so that an episode's return is in the units of its duration (a perfect 20-s walk earns ``20·(w_track + w_alive)``)
+and the critic's targets stay of order one to ten whatever the control rate.
+
+- ``reward_tracking`` = ``w_track · exp(−((v − v_target)/σ)²)``: ``v`` the CoM's forward displacement over the
+  control step divided by the step, ``v_target`` the same for the reference walk's planned CoM (so the command,
+  shaped in time by the plan: at rest while the walk starts, the LIPM's swing within each step).
+- ``reward_alive`` = ``w_alive`` per step while upright (a fall ends the episode, losing every later step).
+- eq. (4)'s penalties, with the paper's forms and smaller weights (``configs/walk.yaml``): ``reward_lateral``,
+  ``reward_vertical``, ``reward_orientation``, ``reward_vertical_accel``, ``reward_control`` (on the action, which
+  in residual mode is the offset from the reference gait: it asks for the spline walk unless deviating pays).
+- ``reward_action_rate`` = ``−w_rate · Σ(a − a_prev)²``: smooth commands.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from biped.envs import rewards
+from biped.envs.walk_config import WalkRewardConfig
+
+WALK_TERM_KEYS: tuple[str, ...] = (
+    "reward_tracking",
+    "reward_alive",
+    "reward_lateral",
+    "reward_vertical",
+    "reward_orientation",
+    "reward_vertical_accel",
+    "reward_control",
+    "reward_action_rate",
+)
+
+
+def eq4_weights(cfg: WalkRewardConfig) -> rewards.RewardWeights:
+    """eq. (4)'s weights of the walking reward (no forward term: tracking replaces it)."""
+    return rewards.RewardWeights(
+        forward=0.0,
+        lateral=cfg.lateral,
+        vertical=cfg.vertical,
+        orientation=cfg.orientation,
+        pitch=cfg.pitch,
+        roll=cfg.roll,
+        yaw=cfg.yaw,
+        vertical_accel=cfg.vertical_accel,
+        control=cfg.control,
+        healthy=0.0,
+    )
+
+
+def walk_terms(
+    cfg: WalkRewardConfig,
+    w4: rewards.RewardWeights,
+    v: float,
+    v_target: float,
+    com_vel: NDArray[np.float64],
+    vz_prev: float,
+    rpy: NDArray[np.float64],
+    action: NDArray[np.float64],
+    prev_action: NDArray[np.float64],
+    dt: float,
+    healthy: bool,
+) -> dict[str, float]:
+    """Every term, keyed by :data:`WALK_TERM_KEYS`."""
+    da = action - prev_action
+    rates = {
+        "reward_tracking": cfg.tracking * math.exp(-(((v - v_target) / cfg.tracking_sigma) ** 2)),
+        "reward_alive": cfg.alive if healthy else 0.0,
+        "reward_lateral": rewards.lateral_penalty(w4, com_vel),
+        "reward_vertical": rewards.vertical_penalty(w4, com_vel),
+        "reward_orientation": rewards.orientation_penalty(w4, rpy),
+        "reward_vertical_accel": rewards.vertical_accel_penalty(w4, float(com_vel[2]), vz_prev, dt),
+        "reward_control": rewards.control_penalty(w4, action),
+        "reward_action_rate": -cfg.action_rate * float(np.dot(da, da)),
+    }
+    return {k: v * dt for k, v in rates.items()}
+
+
+def walk_total(terms: dict[str, float]) -> float:
+    return float(sum(terms[k] for k in WALK_TERM_KEYS))

@@ -1,0 +1,298 @@
+"""The walking task (``biped/BipedCommandWalk-v0``): the hybrid controller's zero residual is the spline walk, the
+actor sees only sensors, every randomization stays in range and is reported, and its config errors are one line."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from biped.control.pid import load_gains
+from biped.envs import WALK_ENV_ID, env_id_for
+from biped.envs.command_walk import OBS_SCALE, BipedCommandWalkEnv, command_levels
+from biped.envs.perturbations import MotorStrength, Push, PushApplier, draw_pushes
+from biped.envs.walk_config import (
+    ACTOR_OBSERVATIONS,
+    NO_RANDOMIZATION,
+    WalkTaskConfig,
+    evaluation_task,
+)
+from biped.envs.walk_rewards import WALK_TERM_KEYS, walk_total
+from biped.errors import ConfigError
+from biped.eval.walk import run_walk
+from biped.gait.params import load_gait
+from biped.robot.config import RobotConfig
+from biped.sim.simulator import Simulator
+from test_cli_rl import assert_one_line_error, run_cli
+
+#: The spline walk's own speed (configs/gait.yaml: 0.3 m per 1.3 s).
+V0 = load_gait().speed
+#: Shortest episode that holds a planned walk (start, one cycle, stop), s.
+SHORT = 4.5
+#: Two command levels (a walk in place and the spline walk): each level is a gait planned at construction.
+FEW_LEVELS = {"low": 0.0, "high": V0, "levels": 2}
+ZERO = np.zeros(6, np.float32)
+
+
+def nominal_task(**update: Any) -> WalkTaskConfig:
+    """The default task with randomization and reset noise off (``update``: more fields)."""
+    return WalkTaskConfig.model_validate(
+        {
+            **WalkTaskConfig().model_dump(),
+            "command": FEW_LEVELS,
+            "randomization": NO_RANDOMIZATION.model_dump(),
+            "reset_noise": 0.0,
+            **update,
+        }
+    )
+
+
+def make(task: WalkTaskConfig | None = None, **kw: Any) -> BipedCommandWalkEnv:
+    return BipedCommandWalkEnv(task=nominal_task() if task is None else task, episode_duration=SHORT, **kw)
+
+
+def test_zero_residual_walks_exactly_like_biped_walk(robot: RobotConfig) -> None:
+    env = make(friction_range=(0.8, 0.8))
+    q: list[np.ndarray] = []
+    waist: list[np.ndarray] = []
+
+    def hook(sim: Simulator, q_ref: np.ndarray) -> None:
+        q.append(sim.joint_pos())
+        waist.append(sim.waist_pos())
+
+    env.substep_hook = hook
+    env.reset(seed=3, options={"speed": V0})
+    done, n = False, 0
+    while not done:
+        _, _, term, trunc, info = env.step(ZERO)
+        done, n = term or trunc, n + 1
+    walk = run_walk(robot, load_gait(), load_gains(), duration=SHORT, friction=0.8, record_video=False)
+    assert walk.fall_time is None and not info["fell"] and n == env.max_steps
+    # bit for bit, every physics step: the joints and the waist's path through the world
+    np.testing.assert_array_equal(np.array(q), walk.trajectory.q[1:])
+    np.testing.assert_array_equal(np.array(waist), walk.trajectory.waist_pos[1:])
+
+
+def _block(env: BipedCommandWalkEnv, obs: np.ndarray, name: str) -> np.ndarray:
+    i = 0
+    for n in env.obs_names:
+        if n == name:
+            return obs[i : i + ACTOR_OBSERVATIONS[n]]
+        i += ACTOR_OBSERVATIONS[n]
+    raise KeyError(name)
+
+
+def test_command_and_clock_are_in_the_observation_where_documented() -> None:
+    env = make()
+    obs, info = env.reset(seed=0, options={"speed": V0})
+    assert env.observation_space.shape == (sum(ACTOR_OBSERVATIONS.values()),)
+    assert _block(env, obs, "command")[0] == pytest.approx(V0 * OBS_SCALE["command"])
+    phases = []
+    for _ in range(40):
+        obs, _, _, _, info = env.step(ZERO)
+        s, c = _block(env, obs, "clock")
+        assert s**2 + c**2 == pytest.approx(1.0, abs=1e-6)
+        phi = 2 * math.pi * env.gait.phase(env.sim.time)
+        assert (s, c) == pytest.approx((math.sin(phi), math.cos(phi)), abs=1e-6)
+        phases.append(info["phase"])
+    # the phase advances by one control step of the 1.3 s cycle per step
+    steps = np.diff(phases) % 1.0
+    np.testing.assert_allclose(steps, env.control_dt / load_gait().period, atol=1e-9)
+    # another command is another observation
+    obs2, _ = env.reset(seed=0, options={"speed": 0.0})
+    assert _block(env, obs2, "command")[0] == 0.0
+
+
+def test_the_actor_sees_no_world_frame_quantity() -> None:
+    """The same robot state 1 m further along the floor gives the same observation: nothing in it is world x."""
+    env = make()
+    env.reset(seed=0, options={"speed": V0})
+    for _ in range(60):
+        env.step(ZERO)
+    env.sim.forward()  # the accelerometer of this very state (after a step it describes the step taken)
+    obs = env._observation()
+    env.sim.data.qpos[0] += 1.0  # planar mount: qpos[0] is the waist's world x
+    env.sim.forward()
+    np.testing.assert_array_equal(env._observation(), obs)
+    assert not set(env.obs_names) & {"com_pos", "com_vel"}
+    for world in ("com_vel", "com_pos", "friction"):
+        with pytest.raises(ValueError, match="world-frame quantity"):
+            WalkTaskConfig(observation=("joint_pos", world))
+
+
+def test_randomization_stays_in_range_is_applied_and_reported() -> None:
+    task = WalkTaskConfig.model_validate({"command": FEW_LEVELS, "reset_noise": 0.0})
+    r = task.randomization
+    env = BipedCommandWalkEnv(task=task, episode_duration=SHORT, friction_range=(0.5, 1.0))
+    mass0 = env.masses.mass0.copy()
+    stall = env.robot.effort_limit
+    seen_latency, pushes = set(), 0
+    for seed in range(12):
+        _, info = env.reset(seed=seed, options={"speed": V0})
+        d = info["randomization"]
+        assert 0.5 <= d["friction"] <= 1.0 and env.sim.friction == d["friction"]
+        m = np.array(d["mass_scale"])
+        assert np.all((r.mass_scale.low <= m) & (m <= r.mass_scale.high))
+        np.testing.assert_allclose(env.sim.model.body_mass[env.masses.ids], mass0 * m)
+        s = np.array(d["motor_strength"])
+        assert np.all((r.motor_strength.low <= s) & (s <= r.motor_strength.high))
+        np.testing.assert_allclose(env.sim.model.jnt_actfrcrange[env.motors.joints, 1], stall * s)
+        assert r.latency.low <= d["latency_s"] <= r.latency.high + 1e-12
+        seen_latency.add(d["latency_s"])
+        assert len(d["pushes"]) == r.push.per_episode
+        for t0, impulse in d["pushes"]:
+            assert env.gait.t_start <= t0 <= env.gait.t_stop
+            assert r.push.impulse.low <= abs(impulse) <= r.push.impulse.high
+            pushes += 1
+        assert d["command_mps"] == V0
+    assert len(seen_latency) > 1 and pushes == 12 * r.push.per_episode
+    # training draws the command from the levels
+    commands = {env.reset(seed=s)[1]["command_mps"] for s in range(30)}
+    assert commands == {0.0, V0} == set(env.speeds)
+
+
+def test_command_levels_hold_the_spline_gaits_speed() -> None:
+    levels = command_levels(0.0, 0.5, 11, V0)
+    assert levels[0] == 0.0 and levels[-1] == 0.5 and V0 in levels and len(levels) == 11
+    assert command_levels(0.3, 0.3, 5, V0) == (0.3,)
+
+
+def test_reward_terms_sum_to_the_reward() -> None:
+    env = BipedCommandWalkEnv(task=WalkTaskConfig.model_validate({"command": FEW_LEVELS}), episode_duration=SHORT)
+    env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        _, reward, term, trunc, info = env.step(rng.uniform(-1, 1, 6).astype(np.float32))
+        assert reward == pytest.approx(walk_total(info))
+        assert reward == pytest.approx(sum(info[k] for k in WALK_TERM_KEYS))
+        assert info["reward_tracking"] >= 0 and info["reward_action_rate"] <= 0
+        if term or trunc:
+            break
+
+
+def test_a_push_is_the_configured_impulse(robot: RobotConfig) -> None:
+    sim = Simulator(robot)
+    pusher = PushApplier(sim)
+    pusher.reset((Push(0.1, 0.1, 2.0),))
+    dt, impulse = sim.dt, 0.0
+    for k in range(200):
+        pusher.update(k * dt)
+        impulse += sim.data.xfrc_applied[sim.waist_id, 0] * dt
+    assert impulse == pytest.approx(2.0)
+    pushes = draw_pushes(np.random.default_rng(0), 50, (2.0, 10.0), (1.0, 2.0), 0.1)
+    assert all(2.0 <= p.t0 <= 10.0 and 1.0 <= abs(p.impulse) <= 2.0 for p in pushes)
+    assert {np.sign(p.impulse) for p in pushes} == {-1.0, 1.0}
+
+
+def test_weaker_motors_give_less_torque(robot: RobotConfig) -> None:
+    from biped.control.servo import JointServos
+
+    torques = []
+    for s in (1.0, 0.5):
+        sim = Simulator(robot)
+        servos = JointServos(sim, load_gains().arrays())
+        MotorStrength(sim.model).apply(np.full(6, s), servos.gains.kp, servos.gains.kd)
+        sim.reset(np.zeros(6))
+        servos.track(np.full(6, 0.05), None, 1)
+        torques.append(sim.joint_torque())
+    np.testing.assert_allclose(torques[1], 0.5 * torques[0], rtol=1e-9, atol=1e-12)
+
+
+def test_latency_holds_the_old_action_for_its_steps() -> None:
+    task = nominal_task(randomization={**NO_RANDOMIZATION.model_dump(), "latency": {"low": 0.01, "high": 0.01}})
+    env = make(task)
+    refs: list[np.ndarray] = []
+    env.substep_hook = lambda sim, q_ref: refs.append(q_ref.copy())
+    env.reset(seed=0, options={"speed": V0})
+    env.step(np.ones(6, np.float32))
+    delay = round(0.01 / env.sim.dt)
+    offsets = np.array(refs) - env.gait.q[: env.frame_skip]
+    np.testing.assert_allclose(offsets[:delay], 0.0, atol=1e-12)
+    np.testing.assert_allclose(offsets[delay:], np.broadcast_to(env.residual_bound, (env.frame_skip - delay, 6)))
+
+
+def test_evaluation_task_fixes_the_command_and_one_push() -> None:
+    ev = evaluation_task(WalkTaskConfig(), speed=0.4, push=2.0)
+    assert (ev.command.low, ev.command.high, ev.command.levels) == (0.4, 0.4, 1)
+    assert ev.randomization.push.per_episode == 1 and ev.randomization.push.impulse.low == 2.0
+    assert ev.randomization.mass_scale.high == 1.0 and ev.randomization.noise.joint_pos == 0.0
+    with pytest.raises(ConfigError, match=r"command\.high"):
+        evaluation_task(WalkTaskConfig(), speed=0.7)
+
+
+def test_walk_env_id_comes_from_the_task_block() -> None:
+    assert env_id_for({"task": WalkTaskConfig()}) == WALK_ENV_ID
+    assert env_id_for({"mount": "planar"}) != WALK_ENV_ID
+
+
+# ---------------------------------------------------------------------------------------------- training and CLI
+def walk_config(tmp_path: Path, **task: Any) -> Path:
+    """A tiny PPO run of the walking task: 4-s episodes, two command levels."""
+    data = yaml.safe_load((Path(__file__).parents[1] / "configs" / "walk.yaml").read_text())
+    data.update(
+        {"n_envs": 2, "vec_env": "dummy", "timesteps": 128, "checkpoint_freq": 64, "eval_freq": 64, "eval_episodes": 1}
+    )
+    data["env"]["episode_duration"] = SHORT
+    data["env"]["task"]["command"] = FEW_LEVELS
+    for k, v in task.items():
+        data["env"]["task"][k] = v
+    data["hyper"].update({"batch_size": 32, "net_arch": [16, 16]})
+    data["hyper"]["ppo"]["n_steps"] = 32
+    path = tmp_path / "walk.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_walking_task_trains_saves_resumes_and_evaluates(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    run = tmp_path / "run"
+    code, out, err = run_cli(
+        ["train", "--config", str(walk_config(tmp_path)), "--out", str(run), "--no-progress"], capsys
+    )
+    assert code == 0, err
+    assert (run / "checkpoints" / "step_128.zip").is_file() and not list((run / "checkpoints").glob("*.pkl"))
+    code, out, err = run_cli(["train", "--resume", str(run), "--timesteps", "192", "--no-progress"], capsys)
+    assert code == 0, err
+    assert (run / "checkpoints" / "step_192.zip").is_file()
+    assert json.loads((run / "run.json").read_text())["timesteps"] == 192
+    ev = tmp_path / "ev"
+    zip_ = str(run / "checkpoints" / "step_192.zip")
+    argv = ["eval", zip_, "--episodes", "1", "--speed", "0.1", "--push", "1.0", "--no-video", "--out", str(ev)]
+    code, out, err = run_cli(argv, capsys)
+    assert code == 0, err
+    m = json.loads((ev / "metrics.json").read_text())
+    ep = m["per_episode"][0]
+    assert ep["command_mps"] == 0.1 and len(ep["pushes"]) == 1 and abs(ep["pushes"][0][1]) == 1.0
+    assert "walking phase" in out
+
+
+@pytest.mark.parametrize(
+    ("task", "field"),
+    [
+        ({"command": {"low": -0.1, "high": 0.5, "levels": 3}}, "command.low"),
+        ({"action": {"mode": "residual", "bound": [0.3, 5.0, 0.3]}}, "bound of the knee"),
+        ({"observation": ["joint_pos", "lidar"]}, "unknown observation 'lidar'"),
+    ],
+)
+def test_bad_walking_config_is_one_line_and_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], task: dict[str, Any], field: str
+) -> None:
+    run = tmp_path / "run"
+    code, _, err = run_cli(["train", "--config", str(walk_config(tmp_path, **task)), "--out", str(run)], capsys)
+    assert_one_line_error(code, err, field)
+    assert not run.exists()  # refused before anything was written
+
+
+def test_speed_and_push_need_a_walking_policy(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from biped.paths import MODELS_DIR
+
+    code, _, err = run_cli(
+        ["eval", str(MODELS_DIR / "ddpg_paper.zip"), "--speed", "0.2", "--out", str(tmp_path)], capsys
+    )
+    assert_one_line_error(code, err, "--speed")
+    code, _, err = run_cli(["eval", "--push", "-1", "--out", str(tmp_path)], capsys)
+    assert_one_line_error(code, err, "--push")
