@@ -29,10 +29,12 @@ import numpy as np
 import torch
 
 from biped.rl.algos import XLA_ONE_THREAD, make_model, make_vec_env, seed_everything
-from biped.rl.config import ALGOS, BACKENDS, TrainConfig, config_for
+from biped.rl.config import ALGOS, BACKENDS, ON_POLICY, TrainConfig, config_for
 
 ROOT = Path(__file__).resolve().parents[1]
 UTDS: dict[str, tuple[int, int]] = {"1/1": (1, 1), "8/8": (8, 8)}
+#: The off-policy algorithms of the paper's task (PPO, the walking task's, is measured by bench_walk.py).
+OFF_POLICY = tuple(a for a in ALGOS if a not in ON_POLICY)
 
 
 def setting_config(algo: str, backend: str, n_envs: int, utd: str, learning_starts: int) -> TrainConfig:
@@ -130,7 +132,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1500, help="timed learning steps per setting")
     parser.add_argument("--warmup", type=int, default=300, help="untimed learning steps first (JAX compiles)")
     parser.add_argument("--learning-starts", type=int, default=1000, help="random steps filling the buffer first")
-    parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
+    parser.add_argument("--algos", nargs="+", choices=OFF_POLICY, default=list(OFF_POLICY))
     parser.add_argument("--backends", nargs="+", choices=BACKENDS, default=list(BACKENDS))
     parser.add_argument("--envs", nargs="+", type=int, default=[1, 2], help="n_envs values")
     parser.add_argument("--utds", nargs="+", choices=list(UTDS), default=list(UTDS))
@@ -142,7 +144,7 @@ def main() -> None:
     seed_everything(0, 1)  # one PyTorch thread; one XLA thread unless XLA_FLAGS is set (before JAX is imported)
 
     if args.child:  # SBX, one env, 1/1, with the XLA_FLAGS it was given: JSON rows on the last stdout line
-        rows = [bench_setting(a, "sbx", 1, "1/1", args.steps, args.warmup, args.learning_starts) for a in ALGOS]
+        rows = [bench_setting(a, "sbx", 1, "1/1", args.steps, args.warmup, args.learning_starts) for a in OFF_POLICY]
         print(json.dumps(rows))
         return
 

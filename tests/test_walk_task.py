@@ -56,8 +56,12 @@ def make(task: WalkTaskConfig | None = None, **kw: Any) -> BipedCommandWalkEnv:
     return BipedCommandWalkEnv(task=nominal_task() if task is None else task, episode_duration=SHORT, **kw)
 
 
-def test_zero_residual_walks_exactly_like_biped_walk(robot: RobotConfig) -> None:
-    env = make(friction_range=(0.8, 0.8))
+@pytest.mark.parametrize("timing", [0.0, 0.5])
+def test_zero_residual_walks_exactly_like_biped_walk(robot: RobotConfig, timing: float) -> None:
+    """With or without the clock-rate action, an all-zero action is the spline walk, bit for bit."""
+    env = make(
+        nominal_task(action={"mode": "residual", "bound": [0.3, 0.3, 0.3], "timing": timing}), friction_range=(0.8, 0.8)
+    )
     q: list[np.ndarray] = []
     waist: list[np.ndarray] = []
 
@@ -68,8 +72,9 @@ def test_zero_residual_walks_exactly_like_biped_walk(robot: RobotConfig) -> None
     env.substep_hook = hook
     env.reset(seed=3, options={"speed": V0})
     done, n = False, 0
+    zero = np.zeros(env.n_actions, np.float32)
     while not done:
-        _, _, term, trunc, info = env.step(ZERO)
+        _, _, term, trunc, info = env.step(zero)
         done, n = term or trunc, n + 1
     walk = run_walk(robot, load_gait(), load_gains(), duration=SHORT, friction=0.8, record_video=False)
     assert walk.fall_time is None and not info["fell"] and n == env.max_steps
@@ -154,6 +159,24 @@ def test_randomization_stays_in_range_is_applied_and_reported() -> None:
     # training draws the command from the levels
     commands = {env.reset(seed=s)[1]["command_mps"] for s in range(30)}
     assert commands == {0.0, V0} == set(env.speeds)
+
+
+def test_the_timing_action_paces_the_reference_clock() -> None:
+    env = make(nominal_task(action={"mode": "residual", "bound": [0.3, 0.3, 0.3], "timing": 0.5}))
+    assert env.action_space.shape == (7,)
+    env.reset(seed=0, options={"speed": V0})
+    for _ in range(30):  # into the periodic walk
+        env.step(np.zeros(7, np.float32))
+    phases = []
+    for rate_action in (1.0, 1.0, -1.0, -1.0):
+        _, _, _, _, info = env.step(np.array([0, 0, 0, 0, 0, 0, rate_action], np.float32))
+        phases.append(info["phase"])
+    per_step = env.control_dt / load_gait().period
+    assert (phases[1] - phases[0]) % 1.0 == pytest.approx(1.5 * per_step)  # 1.5 times the pace
+    assert (phases[3] - phases[2]) % 1.0 == pytest.approx(0.5 * per_step)  # half the pace
+    assert env.reference_time < env.sim.time + 1e-9
+    with pytest.raises(ValueError, match="timing needs"):
+        WalkTaskConfig.model_validate({"action": {"mode": "pure", "timing": 0.3}})
 
 
 def test_command_levels_hold_the_spline_gaits_speed() -> None:

@@ -3,9 +3,9 @@
 # Not the paper's setup (that is configs/ddpg_paper.yaml, kept as it was): every value here is our choice.
 algo: ppo
 backend: sbx
-n_envs: 8
+n_envs: 16
 vec_env: dummy
-timesteps: 600000
+timesteps: 480000
 seed: 0
 env:
   mount: planar
@@ -15,7 +15,7 @@ env:
   task:
     command: {low: 0.0, high: 0.5, levels: 11}     # m/s, one reference gait per level; 0.23 = configs/gait.yaml
     fast_gait: {speed: 0.5, period: 1.2, hip_height: 0.56, double_support_fraction: 0.1, start_duration: 1.5}
-    action: {mode: residual, bound: [0.3, 0.3, 0.3]}   # rad at |a| = 1 for hip, knee, ankle
+    action: {mode: residual, bound: [0.3, 0.3, 0.3], timing: 0.5}   # rad at |a| = 1 (hip, knee, ankle); clock pace ±50 %
     observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock,
                   gait_ref]
     reward: {tracking: 1.0, tracking_sigma: 0.15, alive: 0.5, lateral: 10.0, vertical: 2.0, orientation: 2.0,
@@ -25,7 +25,7 @@ env:
       motor_strength: {low: 0.85, high: 1.15}   # x each servo's torque
       latency: {low: 0.0, high: 0.02}           # s, up to one control step
       noise: {joint_pos: 0.005, joint_vel: 0.1, imu_quat: 0.01, imu_gyro: 0.05, imu_accel: 0.3}
-      push: {per_episode: 3, impulse: {low: 0.5, high: 3.0}, duration: 0.1}   # N·s on the waist, ± x
+      push: {per_episode: 2, impulse: {low: 0.0, high: 2.5}, duration: 0.1}   # N·s on the waist, ± x
     reset_noise: 0.02
 hyper:
   learning_rate: 0.0003
@@ -33,7 +33,7 @@ hyper:
   batch_size: 512                # PPO minibatch
   net_arch: [256, 256]
   activation: tanh
-  ppo: {n_steps: 256, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
+  ppo: {n_steps: 128, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
         max_grad_norm: 1.0, log_std_init: -2.0}
 checkpoint_freq: 100000
 keep_buffers: 1

@@ -3,9 +3,9 @@
 # the hybrid controller, to say whether the residual is what makes it walk (docs/RESULTS.md).
 algo: ppo
 backend: sbx
-n_envs: 8
-vec_env: shm
-timesteps: 1000000
+n_envs: 16
+vec_env: dummy
+timesteps: 480000
 seed: 0
 env:
   mount: planar
@@ -15,7 +15,7 @@ env:
   task:
     command: {low: 0.0, high: 0.5, levels: 11}     # m/s, one reference gait per level; 0.23 = configs/gait.yaml
     fast_gait: {speed: 0.5, period: 1.2, hip_height: 0.56, double_support_fraction: 0.1, start_duration: 1.5}
-    action: {mode: pure, bound: [0.8, 1.2, 0.8]}   # rad at |a| = 1 for hip, knee, ankle
+    action: {mode: pure, bound: [0.8, 1.2, 0.8]}   # rad at |a| = 1 about the standing pose (hip, knee, ankle)
     observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock]
     reward: {tracking: 1.0, tracking_sigma: 0.15, alive: 0.5, lateral: 10.0, vertical: 2.0, orientation: 2.0,
              pitch: 1.0, roll: 1.0, yaw: 1.0, vertical_accel: 0.005, control: 0.02, action_rate: 0.02}
@@ -32,7 +32,7 @@ hyper:
   batch_size: 512                # PPO minibatch
   net_arch: [256, 256]
   activation: tanh
-  ppo: {n_steps: 256, n_epochs: 5, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
+  ppo: {n_steps: 128, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
         max_grad_norm: 1.0, log_std_init: -2.0}
 checkpoint_freq: 100000
 keep_buffers: 1

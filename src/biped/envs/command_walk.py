@@ -17,7 +17,7 @@ from biped.control.pid import GainsConfig
 from biped.envs.biped_walk import BipedWalkEnv
 from biped.envs.perturbations import MassScaler, MotorStrength, PushApplier, draw_pushes
 from biped.envs.randomization import PAPER_FRICTION, FrictionRange
-from biped.envs.walk_config import ACTOR_OBSERVATIONS, WalkTaskConfig
+from biped.envs.walk_config import WalkTaskConfig
 from biped.envs.walk_rewards import WALK_TERM_KEYS, eq4_weights, walk_terms, walk_total
 from biped.gait.library import SampledGait, gait_params_for_speed, sampled_gait
 from biped.gait.params import GaitParams, load_gait
@@ -126,6 +126,9 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         self.motors = MotorStrength(self.sim.model)
         self.pusher = PushApplier(self.sim)
         self.obs_names = self.task.observation
+        self.n_actions = self.task.action.size
+        self.timing = self.task.action.timing
+        self.action_space = spaces.Box(-1.0, 1.0, (self.n_actions,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.task.observation_size(),), np.float32)
 
         for v in self.speeds:  # plan every level now (about a second each, once per process), not mid-training
@@ -134,10 +137,12 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         self.command = self.gait.speed
         #: The pose the pure action is centred on: the spline walk's standing start.
         self.q_home = self.gait.q[0].copy()
-        self._k = 0  # physics steps since reset: the index into the reference
+        self._k = 0  # physics steps since reset
+        self._rk, self._rf = 0, 0.0  # the reference gait's time, in physics steps: index and fraction
+        self._rate = 1.0  # the reference clock's rate now applied (action.timing)
         self._latency_steps = 0
         self._offset = np.zeros(names.N_JOINTS)  # joint offsets (residual) or targets (pure) now applied
-        self._prev_action = np.zeros(names.N_JOINTS)
+        self._prev_action = np.zeros(self.n_actions)
         self._randomization: dict[str, Any] = {}
         self._window_x: list[float | None] = [None, None]
 
@@ -151,23 +156,42 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         return sampled_gait(self.robot, params, self.episode_duration, speed)
 
     @property
+    def reference_time(self) -> float:
+        """Where the reference gait is now, s (the simulation time unless ``action.timing`` paced it)."""
+        return (self._rk + self._rf) * self.sim.dt
+
+    @property
     def walking_window(self) -> tuple[float, float]:
         """The episode's periodic-walking interval (the reference's), s."""
         return self.gait.t_start, self.gait.t_stop
 
     def _control_targets(
-        self, old: NDArray[np.float64], new: NDArray[np.float64]
+        self, old: NDArray[np.float64], new: NDArray[np.float64], rate: float
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The servo references of the next ``frame_skip`` physics steps: the old action's for the latency steps,
-        then the new one's, on the reference gait (residual) or alone (pure), ``(frame_skip, 6)`` each."""
+        """The servo references of the next ``frame_skip`` physics steps, ``(frame_skip, 6)`` each: the old action's
+        for the latency steps, then the new one's, on the reference gait (residual, its clock advancing at the old
+        then the new ``rate``; the reference is interpolated between its samples) or alone (pure). Advances the
+        reference clock."""
         n, d, g = self.frame_skip, self._latency_steps, self.gait
         offsets = np.empty((n, names.N_JOINTS))
         offsets[:d], offsets[d:] = old, new
         if self.task.action.mode == "pure":
             return offsets, np.zeros((n, names.N_JOINTS))
-        k = np.minimum(np.arange(self._k, self._k + n), len(g.q) - 1)
-        q = np.minimum(np.maximum(g.q[k] + offsets, self.q_lower), self.q_upper)
-        return q, g.qd[k]
+        rates = np.full(n, rate)
+        rates[:d] = self._rate
+        # reference time at the start of each physics step; with rate 1 these are exact integers (no interpolation)
+        pos = self._rf + np.concatenate(([0.0], np.cumsum(rates[:-1])))
+        whole = np.floor(pos)
+        frac = (pos - whole)[:, None]
+        last = len(g.q) - 1
+        k0 = np.minimum(self._rk + whole.astype(int), last)
+        k1 = np.minimum(k0 + 1, last)
+        q = g.q[k0] + frac * (g.q[k1] - g.q[k0])
+        qd = rates[:, None] * (g.qd[k0] + frac * (g.qd[k1] - g.qd[k0]))
+        end = self._rf + float(rates.sum())
+        self._rk, self._rf = self._rk + math.floor(end), end - math.floor(end)
+        self._rate = rate
+        return np.minimum(np.maximum(q + offsets, self.q_lower), self.q_upper), qd
 
     def _action_offset(self, a: NDArray[np.float64]) -> NDArray[np.float64]:
         if self.task.action.mode == "residual":
@@ -178,7 +202,6 @@ class BipedCommandWalkEnv(BipedWalkEnv):
     def _observation(self, rpy: NDArray[np.float64] | None = None) -> NDArray[np.float32]:
         sim, rng, noise = self.sim, self.np_random, self.task.randomization.noise
         parts: list[NDArray[np.float64]] = []
-        t = sim.time
         for name in self.obs_names:
             if name in ("joint_pos", "joint_vel", "imu_quat", "imu_gyro", "imu_accel"):
                 if name == "joint_pos":
@@ -199,13 +222,12 @@ class BipedCommandWalkEnv(BipedWalkEnv):
             elif name == "command":
                 v = np.array([self.command])
             elif name == "clock":
-                phi = 2.0 * math.pi * self.gait.phase(t)
+                phi = 2.0 * math.pi * self.gait.phase(self.reference_time)
                 v = np.array([math.sin(phi), math.cos(phi)])
             else:  # gait_ref
-                v = self.gait.q[min(self._k, len(self.gait.q) - 1)]
+                v = self.gait.q[min(self._rk, len(self.gait.q) - 1)]
             parts.append(v * OBS_SCALE.get(name, 1.0))
         obs = np.concatenate(parts).astype(np.float32)
-        assert obs.shape[0] == sum(ACTOR_OBSERVATIONS[n] for n in self.obs_names)
         return obs
 
     # ------------------------------------------------------------------ gym API
@@ -249,9 +271,12 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         self.sim.reset(q0, x=self.gait.waist_x0, pitch=self.gait_base.waist_pitch)
         self.servos.reset()
         self._steps, self._k = 0, 0
-        self._prev_action = np.zeros(names.N_JOINTS)
-        self._offset = self._action_offset(self._prev_action)
-        self._q_ref = self._control_targets(self._offset, self._offset)[0][0]
+        self._prev_action = np.zeros(self.n_actions)
+        self._offset = self._action_offset(np.zeros(names.N_JOINTS))
+        self._rk, self._rf, self._rate = 0, 0.0, 1.0
+        self._q_ref = np.minimum(np.maximum(self.gait.q[0] + self._offset, self.q_lower), self.q_upper)
+        if self.task.action.mode == "pure":
+            self._q_ref = self._offset.copy()
         self._x0 = float(self.sim.com_pos()[0])
         self._x_last = self._x0
         self._vz_prev = float(self.sim.com_vel()[2])
@@ -261,17 +286,18 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         return obs, self._info(fell=False, nonfinite=False, healthy=True)
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
-        a = np.asarray(action, dtype=np.float64).reshape(names.N_JOINTS)
+        a = np.asarray(action, dtype=np.float64).reshape(self.n_actions)
         self._steps += 1
         truncated = self._steps >= self.max_steps
         if not np.isfinite(a).all():
             return self._blown_up()
         a = np.minimum(np.maximum(a, -1.0), 1.0)
         sim, servos, hook, pusher = self.sim, self.servos, self.substep_hook, self.pusher
-        new, old = self._action_offset(a), self._offset
+        new, old = self._action_offset(a[: names.N_JOINTS]), self._offset
+        rate = 1.0 + self.timing * float(a[names.N_JOINTS]) if self.timing > 0 else 1.0
         x_before, com_before = float(sim.com_pos()[0]), self.gait.com_x[min(self._k, len(self.gait.com_x) - 1)]
         t = sim.time
-        q_refs, qd_refs = self._control_targets(old, new)
+        q_refs, qd_refs = self._control_targets(old, new, rate)
         if hook is None and not pusher.any_during(t, t + self.control_dt) and pusher.force == 0.0:
             servos.track_each(q_refs, qd_refs)
             self._k += self.frame_skip
@@ -347,7 +373,8 @@ class BipedCommandWalkEnv(BipedWalkEnv):
     def _info(self, fell: bool, nonfinite: bool, healthy: bool, finite: bool = True) -> dict[str, Any]:
         info = super()._info(fell, nonfinite, healthy, finite)
         info["command_mps"] = self.command
-        info["phase"] = self.gait.phase(self.sim.time)
+        info["phase"] = self.gait.phase(self.reference_time)
+        info["clock_rate"] = self._rate
         info["randomization"] = self._randomization
         info["walking_speed_mps"] = self.walking_speed()
         return info

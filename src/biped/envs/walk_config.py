@@ -23,7 +23,7 @@ ACTOR_OBSERVATIONS: dict[str, int] = {
     "imu_gyro": 3,  # waist IMU angular velocity, sensor frame, rad/s (scaled by 0.25)
     "imu_accel": 3,  # waist IMU specific force, sensor frame, in g
     "foot_touch": 2,  # foot touch sensors, 1 when the normal force is above 1 N
-    "prev_action": 6,  # the action of the previous control step
+    "prev_action": 6,  # the action of the previous control step (7 with action.timing)
     "command": 1,  # commanded forward speed, m/s (scaled by 2)
     "clock": 2,  # sin, cos of the reference gait's cycle phase
     "gait_ref": 6,  # the reference gait's joint angles now (a function of the command and the time), rad
@@ -79,6 +79,20 @@ class ActionConfig(StrictModel):
 
     mode: Literal["residual", "pure"] = "residual"
     bound: tuple[Pos, Pos, Pos] = (0.3, 0.3, 0.3)
+    #: Residual mode: a 7th action entry changes the rate of the reference gait's clock by up to ± this share
+    #: (0.5: half to one and a half times the gait's pace), so that the policy can step sooner or later; 0: the
+    #: gait's own timing and 6 actions.
+    timing: Annotated[float, Field(ge=0.0, le=0.9)] = 0.0
+
+    @model_validator(mode="after")
+    def _timing_needs_a_gait(self) -> ActionConfig:
+        if self.mode == "pure" and self.timing > 0:
+            raise ValueError("action.timing needs action.mode = residual (a pure policy has no gait clock to pace)")
+        return self
+
+    @property
+    def size(self) -> int:
+        return 6 + (self.timing > 0)
 
 
 class WalkRewardConfig(StrictModel):
@@ -182,7 +196,8 @@ class WalkTaskConfig(StrictModel):
         return self
 
     def observation_size(self) -> int:
-        return sum(ACTOR_OBSERVATIONS[n] for n in self.observation)
+        sizes = {**ACTOR_OBSERVATIONS, "prev_action": self.action.size}
+        return sum(sizes[n] for n in self.observation)
 
 
 #: Randomization off: the nominal robot, exact sensors, no latency, no pushes.

@@ -1,0 +1,109 @@
+"""The walking task's training target: from scratch, ``biped train --config configs/walk.yaml`` for each seed, timed,
+then each run's best model evaluated against the targets of docs/RESULTS.md ("The learned controller walks").
+
+    .venv/bin/python benchmarks/bench_walk.py [--seeds 0 1 2] [--config configs/walk.yaml] [--runs runs]
+        [--episodes 20] [--push-episodes 20] [--out docs/data/walk_training.json]
+
+A seed whose run folder (``RUNS/walk_s<seed>``, or ``--prefix``) already holds a finished run is not trained again
+(delete the folder to retrain). Training runs alone, one seed after the other, in a child process: the wall time is
+the run's own (``run.json``). Each run is evaluated on the nominal robot with friction U(0.5, 1.0) at the commands
+0.23, 0.5 and 0 m/s (``--episodes`` each) and at 0.23 m/s with one 2-N·s push (``--push-episodes``). Writes JSON
+with the machine description and prints a Markdown table; ``biped curve --wall-time`` draws the runs' evaluations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+from biped.gait.params import load_gait
+from biped.io import write_json
+
+ROOT = Path(__file__).resolve().parents[1]
+PUSH_NS = 2.0
+
+
+def train(config: Path, seed: int, out: Path) -> None:
+    run = out / "run.json"
+    if run.is_file() and json.loads(run.read_text()).get("status") == "finished":
+        print(f"{out}: finished run kept", flush=True)
+        return
+    if out.exists():
+        raise SystemExit(f"{out} holds an unfinished run: resume it (biped train --resume) or delete it")
+    biped = str(Path(sys.executable).parent / "biped")
+    cmd = [biped, "train", "--config", str(config), "--seed", str(seed), "--out", str(out)]
+    subprocess.run([*cmd, "--no-progress"], check=True, cwd=ROOT)
+
+
+def evaluate_run(out: Path, episodes: int, push_episodes: int) -> dict[str, Any]:
+    from biped.rl.evaluate import evaluate
+    from biped.rl.train import best_model_in
+
+    model = best_model_in(out)
+    v0 = load_gait().speed
+    res: dict[str, Any] = {"model": str(model)}
+    for name, speed, push, n in (
+        ("speed_0.23", v0, None, episodes),
+        ("speed_0.5", 0.5, None, episodes),
+        ("speed_0", 0.0, None, episodes),
+        ("push_2", v0, PUSH_NS, push_episodes),
+    ):
+        summary, _, _ = evaluate(model, episodes=n, film_first=False, speed=speed, push=push)
+        g = summary["gait"]
+        stride = g.get("stride_length_m") or {}
+        res[name] = {
+            "episodes": n,
+            "command_mps": speed,
+            "fall_rate": summary["fall_rate"],
+            "walking_speed_mps": g.get("walking_speed_mps"),
+            "stride_mean_m": stride.get("mean"),
+            "stride_std_m": stride.get("std"),
+            "cost_of_transport": g.get("cost_of_transport"),
+        }
+        print(f"{out.name} {name}: {res[name]}", flush=True)
+    return res
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--config", type=Path, default=ROOT / "configs" / "walk.yaml")
+    parser.add_argument("--runs", type=Path, default=ROOT / "runs")
+    parser.add_argument("--prefix", default="walk_s")
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--push-episodes", type=int, default=20)
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "walk_training.json")
+    args = parser.parse_args()
+    rows = []
+    for seed in args.seeds:
+        out = args.runs / f"{args.prefix}{seed}"
+        train(args.config, seed, out)
+        run = json.loads((out / "run.json").read_text())
+        row = {"seed": seed, "run": str(out), "wall_s": run.get("wall_s_total"), "timesteps": run.get("timesteps")}
+        row.update(evaluate_run(out, args.episodes, args.push_episodes))
+        rows.append(row)
+        write_json(args.out, {"machine": _machine(), "config": str(args.config), "runs": rows})
+    print("| seed | wall, min | fall 0.23 | speed 0.23 | stride 0.23 | speed 0.5 | speed 0 | CoT 0.23 | push ok |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        a, b, c, p = r["speed_0.23"], r["speed_0.5"], r["speed_0"], r["push_2"]
+        print(
+            f"| {r['seed']} | {r['wall_s'] / 60:.1f} | {a['fall_rate']:.2f} | {a['walking_speed_mps']:.3f} | "
+            f"{a['stride_mean_m']:.3f} ± {a['stride_std_m']:.3f} | {b['walking_speed_mps']:.3f} | "
+            f"{c['walking_speed_mps']:.3f} | {a['cost_of_transport']:.3f} | {1 - p['fall_rate']:.2f} |"
+        )
+    print(f"wrote {args.out}")
+
+
+def _machine() -> dict[str, Any]:
+    return {"cpus": os.cpu_count(), "platform": platform.platform(), "processor": platform.processor()}
+
+
+if __name__ == "__main__":
+    main()
