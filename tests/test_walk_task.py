@@ -291,6 +291,16 @@ def test_walking_task_trains_saves_resumes_and_evaluates(tmp_path: Path, capsys:
     ep = m["per_episode"][0]
     assert ep["command_mps"] == 0.1 and len(ep["pushes"]) == 1 and abs(ep["pushes"][0][1]) == 1.0
     assert "walking phase" in out
+    # the spline + PID walk alone under the same conditions: the zero residual, whatever the policy would do
+    argv = ["eval", zip_, "--episodes", "1", "--speed", "0.1", "--spline-only", "--no-video", "--out", str(ev)]
+    code, out, err = run_cli(argv, capsys)
+    assert code == 0, err
+    spline = json.loads((ev / "metrics.json").read_text())
+    assert spline["gait"]["saturated_action_share"] == 0.0
+    q = np.load(ev / "episode_0.npz")
+    env = BipedCommandWalkEnv(task=nominal_task(), episode_duration=SHORT)
+    env.reset(options={"speed": 0.1})
+    np.testing.assert_array_equal(q["q_ref"][1 : env.frame_skip + 1], env.gait.q[: env.frame_skip])
 
 
 @pytest.mark.parametrize(

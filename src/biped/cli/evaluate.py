@@ -73,6 +73,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="walking-task policies: keep the training randomization of masses, motors, latency and sensor noise",
     )
+    p.add_argument(
+        "--spline-only",
+        action="store_true",
+        help="walking-task policies: a zero residual instead, the spline + PID walk alone under the same conditions",
+    )
     p.add_argument("--video", action=argparse.BooleanOptionalAction, default=True, help="MP4 of the first episode")
     p.add_argument("--bag", type=Path, default=None, metavar="PATH", help="ROS bag of the first episode")
     p.add_argument("--out", type=Path, default=Path("runs/eval"), metavar="DIR")
@@ -115,6 +120,7 @@ def _eval(args: argparse.Namespace) -> int:
         speed=args.speed,
         push=args.push,
         randomize=args.randomize,
+        spline_only=args.spline_only,
     )
     if robot is not None:
         summary["robot_file"] = str(args.robot)

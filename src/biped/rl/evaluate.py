@@ -150,7 +150,7 @@ def evaluate(
     speed: float | None = None,
     push: float | None = None,
     randomize: bool = False,
-    policy: Any = None,
+    spline_only: bool = False,
 ) -> tuple[dict[str, Any], list[Episode], BipedWalkEnv]:
     """Evaluate the policy in ``model_path`` on ``episodes`` seeded episodes in the env it was trained in (with
     ``friction`` replacing its friction range when given, ``robot`` replacing its robot when given, and any
@@ -158,22 +158,29 @@ def evaluate(
 
     A walking-task policy is evaluated on :func:`~biped.envs.walk_config.evaluation_task`: the nominal robot
     (``randomize``: its training randomization), at the command ``speed`` when given, with one push of ``push`` N·s
-    when given. ``policy`` replaces the zip's policy (e.g. :class:`ZeroResidual`: the spline walk alone)."""
+    when given. ``spline_only`` runs a zero residual instead of the policy (:class:`ZeroResidual`): the spline + PID
+    walk alone, under the same conditions."""
     model, env_kwargs = load_policy(model_path)
     env_kwargs.update(env_overrides or {})
     if "task" in env_kwargs:
         from biped.envs.walk_config import evaluation_task
 
         env_kwargs["task"] = evaluation_task(env_kwargs["task"], speed, push, randomize)
-    elif speed is not None or push is not None:
-        raise ConfigError(f"{model_path}: --speed and --push need a walking-task policy (the paper's has no command)")
+    elif speed is not None or push is not None or spline_only:
+        raise ConfigError(
+            f"{model_path}: --speed, --push and --spline-only need a walking-task policy (the paper's has no command)"
+        )
     if friction is not None:
         env_kwargs["friction_range"] = friction
     if robot is not None:
         env_kwargs["robot"] = robot
     env = make_task_env(env_kwargs).unwrapped
     assert isinstance(env, BipedWalkEnv)
-    actor = model if policy is None else policy
+    actor: Any = model
+    if spline_only:
+        if not (isinstance(env, BipedCommandWalkEnv) and env.task.action.mode == "residual"):
+            raise ConfigError(f"{model_path}: --spline-only needs a residual policy (this one is pure)")
+        actor = ZeroResidual(env.n_actions)
     eps = [run_episode(env, actor, seed + i, film=film_first and i == 0) for i in range(episodes)]
     summary = {"model": str(model_path), "env": _describe(env_kwargs), **summarize(eps, env.control_dt)}
     return summary, eps, env
