@@ -329,3 +329,30 @@ def test_speed_and_push_need_a_walking_policy(tmp_path: Path, capsys: pytest.Cap
     assert_one_line_error(code, err, "--speed")
     code, _, err = run_cli(["eval", "--push", "-1", "--out", str(tmp_path)], capsys)
     assert_one_line_error(code, err, "--push")
+
+
+def test_wall_time_curves_of_several_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    runs = []
+    for i in range(2):
+        run = tmp_path / f"walk_s{i}"
+        (run / "eval").mkdir(parents=True)
+        np.savez(
+            run / "eval" / "evaluations.npz",
+            timesteps=[100, 200],
+            results=[[1.0, 2.0], [3.0, 5.0]],
+            ep_lengths=[[10, 20], [30, 40]],
+            wall_s=[60.0, 120.0 + i],
+            fell=[[1.0, 0.0], [0.0, 0.0]],
+        )
+        runs.append(str(run))
+    png, csv_path = tmp_path / "w.png", tmp_path / "w.csv"
+    code, _, err = run_cli(["curve", *runs, "--out", str(png), "--csv", str(csv_path)], capsys)
+    assert code == 0, err
+    assert png.stat().st_size > 0
+    rows = csv_path.read_text().splitlines()
+    assert rows[0] == "run,wall_s,timesteps,mean_eval_return,eval_fall_rate"
+    assert rows[1:3] == ["walk_s0,60.0,100,1.5,0.5", "walk_s0,120.0,200,4,0"]
+    assert rows[4] == "walk_s1,121.0,200,4,0"
+    np.savez(tmp_path / "walk_s0" / "eval" / "evaluations.npz", timesteps=[1], results=[[1.0]], ep_lengths=[[1]])
+    code, _, err = run_cli(["curve", "--wall-time", runs[0], "--out", str(png)], capsys)
+    assert_one_line_error(code, err, "no wall time")

@@ -24,7 +24,7 @@ env:
       motor_strength: {low: 0.85, high: 1.15}   # x each servo's torque
       latency: {low: 0.0, high: 0.02}           # s, up to one control step
       noise: {joint_pos: 0.005, joint_vel: 0.1, imu_quat: 0.01, imu_gyro: 0.05, imu_accel: 0.3}
-      push: {per_episode: 5, impulse: {low: 0.5, high: 2.5}, duration: 0.1}   # N·s on the waist, ± x
+      push: {per_episode: 2, impulse: {low: 0.0, high: 2.5}, duration: 0.1}   # N·s on the waist, ± x
     reset_noise: 0.02
 hyper:
   learning_rate: 0.0003
@@ -33,7 +33,7 @@ hyper:
   net_arch: [256, 256]
   activation: tanh
   ppo: {n_steps: 128, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
-        max_grad_norm: 1.0, log_std_init: -1.6}
+        max_grad_norm: 1.0, log_std_init: -2.0}
 checkpoint_freq: 100000
 keep_buffers: 1
 eval_freq: 50000

@@ -144,7 +144,8 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         self._offset = np.zeros(names.N_JOINTS)  # joint offsets (residual) or targets (pure) now applied
         self._prev_action = np.zeros(self.n_actions)
         self._randomization: dict[str, Any] = {}
-        self._window_x: list[float | None] = [None, None]
+        self._window_x: list[float | None] = [None, None]  # CoM x at the walking window's start and last seen
+        self._window_t = [0.0, 0.0]
 
     # ------------------------------------------------------------------ reference
     def gait_for(self, speed: float) -> SampledGait:
@@ -350,18 +351,16 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         """CoM x when the walking window opens and (last seen) before it closes: the walking speed."""
         t0, t1 = self.walking_window
         if self._window_x[0] is None and t >= t0:
-            self._window_x[0] = x
-            self._window_t0 = t
+            self._window_x[0], self._window_t[0] = x, t
         if self._window_x[0] is not None and t <= t1:
-            self._window_x[1] = x
-            self._window_t1 = t
+            self._window_x[1], self._window_t[1] = x, t
 
     def walking_speed(self) -> float | None:
         """Mean CoM speed over the walking window so far (None before it opens), m/s."""
-        x0, x1 = self._window_x
-        if x0 is None or x1 is None or self._window_t1 <= self._window_t0:
+        (x0, x1), (t0, t1) = self._window_x, self._window_t
+        if x0 is None or x1 is None or t1 <= t0:
             return None
-        return (x1 - x0) / (self._window_t1 - self._window_t0)
+        return (x1 - x0) / (t1 - t0)
 
     def _blown_up(self) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         """End the episode cleanly on a non-finite state: last finite observation, zero reward."""
