@@ -278,6 +278,8 @@ def test_walking_task_trains_saves_resumes_and_evaluates(tmp_path: Path, capsys:
     )
     assert code == 0, err
     assert (run / "checkpoints" / "step_128.zip").is_file() and not list((run / "checkpoints").glob("*.pkl"))
+    header = (run / "episodes.csv").read_text().splitlines()[0].split(",")
+    assert [c for c in header if c.startswith("reward_")] == list(WALK_TERM_KEYS)  # the task's own terms
     code, out, err = run_cli(["train", "--resume", str(run), "--timesteps", "192", "--no-progress"], capsys)
     assert code == 0, err
     assert (run / "checkpoints" / "step_192.zip").is_file()

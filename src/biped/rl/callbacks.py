@@ -21,18 +21,25 @@ from tqdm import tqdm
 from biped.envs.rewards import TERM_KEYS
 from biped.rl.algos import save_model
 
-EPISODE_COLUMNS: tuple[str, ...] = (
-    "timesteps",
-    "episode_return",
-    "episode_length",
-    "mean_step_reward",
-    "distance",
-    "fell",
-    "nonfinite",
-    "friction",
-    *TERM_KEYS,
-    "env",  # index of the training env (0 .. n_envs - 1) the episode ran in
-)
+
+def episode_columns(term_keys: tuple[str, ...] = TERM_KEYS) -> tuple[str, ...]:
+    """Columns of ``episodes.csv`` for a task whose reward terms are ``term_keys``."""
+    return (
+        "timesteps",
+        "episode_return",
+        "episode_length",
+        "mean_step_reward",
+        "distance",
+        "fell",
+        "nonfinite",
+        "friction",
+        *term_keys,
+        "env",  # index of the training env (0 .. n_envs - 1) the episode ran in
+    )
+
+
+#: The paper task's columns.
+EPISODE_COLUMNS: tuple[str, ...] = episode_columns()
 _CKPT = re.compile(r"^step_(\d+)\.zip$")
 
 
@@ -41,9 +48,11 @@ class EpisodeStatsCallback(BaseCallback):
     ``reward_terms/`` (return, length, distance, fall, friction, the episode sum of every reward term, and the fall
     rate over the last 100 episodes)."""
 
-    def __init__(self, csv_path: Path, window: int = 100) -> None:
+    def __init__(self, csv_path: Path, window: int = 100, term_keys: tuple[str, ...] = TERM_KEYS) -> None:
         super().__init__()
         self.csv_path = csv_path
+        self.term_keys = term_keys
+        self.columns = episode_columns(term_keys)
         self._falls: deque[float] = deque(maxlen=window)
         self._sums: list[dict[str, float]] = []
         self._ret: list[float] = []
@@ -51,20 +60,20 @@ class EpisodeStatsCallback(BaseCallback):
 
     def _on_training_start(self) -> None:
         n = self.training_env.num_envs
-        self._sums = [dict.fromkeys(TERM_KEYS, 0.0) for _ in range(n)]
+        self._sums = [dict.fromkeys(self.term_keys, 0.0) for _ in range(n)]
         self._ret, self._len = [0.0] * n, [0] * n
         new = not self.csv_path.exists() or self.csv_path.stat().st_size == 0
         self._file = self.csv_path.open("a", newline="")
         self._writer = csv.writer(self._file)
         if new:
-            self._writer.writerow(EPISODE_COLUMNS)
+            self._writer.writerow(self.columns)
 
     def _on_step(self) -> bool:
         infos: list[dict[str, Any]] = self.locals["infos"]
         rewards = self.locals["rewards"]
         dones = self.locals["dones"]
         for i, info in enumerate(infos):
-            for k in TERM_KEYS:
+            for k in self.term_keys:
                 self._sums[i][k] += float(info.get(k, 0.0))
             self._ret[i] += float(rewards[i])
             self._len[i] += 1
@@ -88,7 +97,7 @@ class EpisodeStatsCallback(BaseCallback):
             **self._sums[i],
             "env": i,
         }
-        self._writer.writerow([row[c] for c in EPISODE_COLUMNS])
+        self._writer.writerow([row[c] for c in self.columns])
         self._file.flush()
         log = self.logger.record
         log("episode/return", ret)
@@ -98,9 +107,9 @@ class EpisodeStatsCallback(BaseCallback):
         log("episode/fell", float(fell))
         log("episode/fall_rate", float(np.mean(self._falls)))
         log("episode/friction", row["friction"])
-        for k in TERM_KEYS:
+        for k in self.term_keys:
             log(f"reward_terms/{k.removeprefix('reward_')}", self._sums[i][k])
-        self._sums[i] = dict.fromkeys(TERM_KEYS, 0.0)
+        self._sums[i] = dict.fromkeys(self.term_keys, 0.0)
         self._ret[i], self._len[i] = 0.0, 0
 
     def _on_training_end(self) -> None:

@@ -129,10 +129,21 @@ class _RunLog:
         write_json(self.path, self.data)
 
 
+def _term_keys(cfg: TrainConfig) -> tuple[str, ...]:
+    """The reward terms of the run's task (the columns of episodes.csv after the common ones)."""
+    if cfg.env.task is None:
+        from biped.envs.rewards import TERM_KEYS
+
+        return TERM_KEYS
+    from biped.envs.walk_rewards import WALK_TERM_KEYS
+
+    return WALK_TERM_KEYS
+
+
 def _callbacks(cfg: TrainConfig, out: Path, log: _RunLog, stop: Any, progress: bool) -> list[BaseCallback]:
     eval_env = DummyVecEnv([lambda: make_env(cfg.env.env_kwargs())])
     cbs: list[BaseCallback] = [
-        EpisodeStatsCallback(out / "episodes.csv"),
+        EpisodeStatsCallback(out / "episodes.csv", term_keys=_term_keys(cfg)),
         CheckpointCallback(out / "checkpoints", cfg.checkpoint_freq, cfg.keep_buffers, log.update),
         FixedSeedEvalCallback(
             eval_env,
