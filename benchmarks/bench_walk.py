@@ -19,6 +19,7 @@ import os
 import platform
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -29,16 +30,19 @@ ROOT = Path(__file__).resolve().parents[1]
 PUSH_NS = 2.0
 
 
-def train(config: Path, seed: int, out: Path) -> None:
+def train(config: Path, seed: int, out: Path) -> float | None:
+    """Train one seed; the command's whole wall time (start-up included), s, or None for a run kept."""
     run = out / "run.json"
     if run.is_file() and json.loads(run.read_text()).get("status") == "finished":
         print(f"{out}: finished run kept", flush=True)
-        return
+        return None
     if out.exists():
         raise SystemExit(f"{out} holds an unfinished run: resume it (biped train --resume) or delete it")
     biped = str(Path(sys.executable).parent / "biped")
     cmd = [biped, "train", "--config", str(config), "--seed", str(seed), "--out", str(out)]
+    t0 = time.time()
     subprocess.run([*cmd, "--no-progress"], check=True, cwd=ROOT)
+    return time.time() - t0
 
 
 def evaluate_run(out: Path, episodes: int, push_episodes: int) -> dict[str, Any]:
@@ -83,9 +87,15 @@ def main() -> None:
     rows = []
     for seed in args.seeds:
         out = args.runs / f"{args.prefix}{seed}"
-        train(args.config, seed, out)
+        command_s = train(args.config, seed, out)
         run = json.loads((out / "run.json").read_text())
-        row = {"seed": seed, "run": str(out), "wall_s": run.get("wall_s_total"), "timesteps": run.get("timesteps")}
+        row = {
+            "seed": seed,
+            "run": str(out),
+            "wall_s": run.get("wall_s_total"),
+            "command_wall_s": command_s,
+            "timesteps": run.get("timesteps"),
+        }
         row.update(evaluate_run(out, args.episodes, args.push_episodes))
         rows.append(row)
         write_json(args.out, {"machine": _machine(), "config": str(args.config), "runs": rows})

@@ -198,6 +198,19 @@ def test_reward_terms_sum_to_the_reward() -> None:
             break
 
 
+def test_a_blow_up_ends_the_episode_cleanly() -> None:
+    env = make()
+    obs, _ = env.reset(seed=0, options={"speed": V0})
+    bad = np.full(6, np.nan, np.float32)
+    obs2, reward, term, trunc, info = env.step(bad)
+    assert term and not trunc and info["nonfinite"] and reward == 0.0
+    np.testing.assert_array_equal(obs2, obs)
+    env.reset(seed=0)
+    env.sim.data.qvel[:] = np.inf  # the physics itself blows up
+    _, reward, term, _, info = env.step(ZERO)
+    assert term and info["nonfinite"] and reward == 0.0 and all(info[k] == 0.0 for k in WALK_TERM_KEYS)
+
+
 def test_a_push_is_the_configured_impulse(robot: RobotConfig) -> None:
     sim = Simulator(robot)
     pusher = PushApplier(sim)

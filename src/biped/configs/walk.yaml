@@ -5,7 +5,7 @@ algo: ppo
 backend: sbx
 n_envs: 16
 vec_env: dummy
-timesteps: 750000
+timesteps: 2000000
 seed: 0
 env:
   mount: planar
@@ -41,3 +41,4 @@ eval_freq: 50000
 eval_episodes: 5
 eval_seed: 1000000
 torch_threads: 1
+time_limit_s: 870            # training stops here: with start-up, the command takes at most 15 min on the 2-core machine

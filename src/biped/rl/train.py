@@ -115,6 +115,15 @@ class _RunLog:
         )
         self.write()
 
+    @property
+    def wall_before(self) -> float:
+        """Training wall time of the run's earlier sessions, s."""
+        return float(sum(x.get("wall_s", 0.0) for x in self.data["sessions"][:-1]))
+
+    def wall_total(self) -> float:
+        """Training wall time of the run so far, this session included, s."""
+        return self.wall_before + time.time() - self.t0
+
     def update(self, timesteps: int, status: str | None = None) -> None:
         s = self.data["sessions"][-1]
         s["wall_s"] = round(time.time() - self.t0, 1)
@@ -157,6 +166,9 @@ def _callbacks(cfg: TrainConfig, out: Path, log: _RunLog, stop: Any, progress: b
         ),
         StopFlagCallback(stop),
     ]
+    if cfg.time_limit_s is not None:
+        limit, before = cfg.time_limit_s, log.wall_before
+        cbs.append(StopFlagCallback(lambda: before + time.time() - log.t0 >= limit))
     if progress:
         cbs.append(ProgressBarCallback(cfg.timesteps))
     return cbs
@@ -165,6 +177,8 @@ def _callbacks(cfg: TrainConfig, out: Path, log: _RunLog, stop: Any, progress: b
 def _learn(model: BaseAlgorithm, cfg: TrainConfig, out: Path, log: _RunLog, progress: bool) -> Path:
     """Train up to ``cfg.timesteps`` in total; on a stop request or at the end, checkpoint and return it."""
     remaining = cfg.timesteps - model.num_timesteps
+    if cfg.time_limit_s is not None and log.wall_before >= cfg.time_limit_s:
+        remaining = 0  # a resumed run already out of time
     with graceful_stop() as stop:
         try:
             if remaining > 0:
@@ -179,10 +193,13 @@ def _learn(model: BaseAlgorithm, cfg: TrainConfig, out: Path, log: _RunLog, prog
             if model.env is not None:
                 model.env.close()  # ends the subprocesses of a SubprocVecEnv
         steps = save_checkpoint(model, out / "checkpoints", cfg.keep_buffers)
-        done = steps >= cfg.timesteps
+        out_of_time = cfg.time_limit_s is not None and log.wall_total() >= cfg.time_limit_s
+        done = steps >= cfg.timesteps or (out_of_time and stop.signal is None)
         if done:
             save_model(model, out / FINAL_MODEL)
         log.update(steps, "finished" if done else "interrupted")
+        if out_of_time and stop.signal is None:
+            print(f"time limit of {cfg.time_limit_s:.0f} s reached at step {steps}")
         if stop.signal is not None:
             print(f"stopped by signal {stop.signal} at step {steps}; resume with: biped train --resume {out}")
     return checkpoint_paths(out / "checkpoints", steps)[0]
