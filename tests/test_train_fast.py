@@ -162,3 +162,15 @@ def test_the_run_and_its_policies_keep_the_robot_they_trained_on(
     train(tiny(timesteps=60), plain, progress=False)
     pinned = yaml.safe_load((plain / "config.yaml").read_text())["env"]["robot"]
     assert pinned == load_robot().model_dump()  # the default robot, written out in full
+
+
+def test_a_time_limit_ends_the_run_as_finished(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    train(tiny("ddpg", timesteps=100_000, time_limit_s=1.0, eval_freq=100_000), run, progress=False)
+    info = json.loads((run / "run.json").read_text())
+    assert info["status"] == "finished" and (run / "final_model.zip").is_file()
+    assert 0 < info["timesteps"] < 100_000 and 1.0 <= info["wall_s_total"] < 60.0
+    # resuming a run that is out of time trains no further
+    resume(run, progress=False)
+    again = json.loads((run / "run.json").read_text())
+    assert again["timesteps"] == info["timesteps"] and again["status"] == "finished"
