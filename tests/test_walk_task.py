@@ -311,7 +311,7 @@ def test_walking_task_trains_saves_resumes_and_evaluates(tmp_path: Path, capsys:
     code, out, err = run_cli(argv, capsys)
     assert code == 0, err
     spline = json.loads((ev / "metrics.json").read_text())
-    assert spline["gait"]["saturated_action_share"] == 0.0
+    assert spline["gait"]["saturated_action_share"] == 0.0 and spline["controller"].startswith("spline + PID")
     q = np.load(ev / "episode_0.npz")
     env = BipedCommandWalkEnv(task=nominal_task(), episode_duration=SHORT)
     env.reset(options={"speed": 0.1})

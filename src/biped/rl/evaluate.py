@@ -183,6 +183,8 @@ def evaluate(
         actor = ZeroResidual(env.n_actions)
     eps = [run_episode(env, actor, seed + i, film=film_first and i == 0) for i in range(episodes)]
     summary = {"model": str(model_path), "env": _describe(env_kwargs), **summarize(eps, env.control_dt)}
+    if spline_only:
+        summary["controller"] = "spline + PID alone (zero residual)"
     return summary, eps, env
 
 
