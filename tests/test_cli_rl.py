@@ -72,7 +72,7 @@ def test_train_then_eval(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        (["train", "--algo", "ppo", "--out", "X"], "--algo"),
+        (["train", "--algo", "a2c", "--out", "X"], "--algo"),
         (["train", "--timesteps", "-5", "--out", "X"], "--timesteps must be >= 1"),
         (["train", "--timesteps", "lots", "--out", "X"], "--timesteps must be an integer"),
         (["train", "--seed", "-1", "--out", "X"], "--seed"),
