@@ -205,7 +205,7 @@ def test_config_errors_are_one_line(tmp_path: Path) -> None:
             load_train_config(bad)
         assert "\n" not in str(err.value)
     with pytest.raises(ConfigError, match="--algo"):
-        config_for("ppo", None)
+        config_for("a2c", None)
     bad.write_text(yaml.safe_dump({"hyper": {"extra": {"no_such_keyword": 1}}, **{"timesteps": 10}}))
     with pytest.raises(BipedError, match="no_such_keyword"):
         train(config_for(None, bad), tmp_path / "x", progress=False)
