@@ -191,7 +191,7 @@ def test_learning_curve_from_a_run(tmp_path: Path) -> None:
 def test_config_errors_are_one_line(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     cases = {
-        "algo: ppo\n": "algo",
+        "algo: a2c\n": "algo",
         "timesteps: -5\n": "timesteps",
         "hyper: {tau: 2.0}\n": "hyper.tau",
         "env: {friction_low: 1.0, friction_high: 0.5}\n": "friction_low",
