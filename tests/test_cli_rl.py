@@ -128,7 +128,9 @@ def test_compare_spline_walk_and_policy(tmp_path: Path, capsys: pytest.CaptureFi
     result = json.loads((out / "compare.json").read_text())
     rows = {r["metric"]: r for r in result["table"]}
     assert rows["fell"]["spline_pid"] == 0.0  # the spline walk does not fall in 4 s
-    assert rows["distance"]["policy"] == pytest.approx(result["policy"]["gait"]["distance_m"])
+    label = result["columns"][1]  # the policy's column, named after its zip
+    assert result["columns"] == ["spline_pid", label] and label in result["policies"]
+    assert rows["distance"][label] == pytest.approx(result[label]["distance_m"])
     assert (out / "compare.png").stat().st_size > 10_000 and (out / "compare.md").is_file()
     code, _, err = run_cli(["compare", str(tmp_path / "none.zip"), "--out", str(out)], capsys)
     assert_one_line_error(code, err, "no such run folder or model file")
