@@ -94,22 +94,13 @@ class BipedCommandWalkEnv(BipedWalkEnv):
             mount=mount,
             action_mode="position",
             episode_duration=episode_duration,
-            lateral_weight=w.lateral,
-            vertical_weight=w.vertical,
-            orientation_weight=w.orientation,
-            pitch_weight=w.pitch,
-            roll_weight=w.roll,
-            yaw_weight=w.yaw,
-            vertical_accel_weight=w.vertical_accel,
-            control_weight=w.control,
-            forward_weight=0.0,
             friction_range=friction_range,
             reset_noise_scale=self.task.reset_noise,
             gains=gains,
             render_mode=render_mode,
             render_size=render_size,
         )
-        self.weights = eq4_weights(w)
+        self.weights = eq4_weights(w)  # eq. (4)'s penalties as the walking reward weighs them
         self.episode_duration = float(episode_duration)
         self.gait_base = load_gait() if gait is None else gait if isinstance(gait, GaitParams) else GaitParams(**gait)
         c = self.task.command
@@ -203,6 +194,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
     def _observation(self, rpy: NDArray[np.float64] | None = None) -> NDArray[np.float32]:
         sim, rng, noise = self.sim, self.np_random, self.task.randomization.noise
         parts: list[NDArray[np.float64]] = []
+        imu: dict[str, NDArray[np.float64]] | None = None
         for name in self.obs_names:
             if name in ("joint_pos", "joint_vel", "imu_quat", "imu_gyro", "imu_accel"):
                 if name == "joint_pos":
@@ -210,7 +202,8 @@ class BipedCommandWalkEnv(BipedWalkEnv):
                 elif name == "joint_vel":
                     v = sim.joint_vel()
                 else:
-                    v = sim.imu()[name.removeprefix("imu_")]
+                    imu = sim.imu() if imu is None else imu  # one sensor read for the three IMU blocks
+                    v = imu[name.removeprefix("imu_")]
                 sd = getattr(noise, name)
                 if sd > 0:
                     v = v + rng.normal(0.0, sd, v.shape)
