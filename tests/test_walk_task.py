@@ -316,6 +316,29 @@ def test_walking_task_trains_saves_resumes_and_evaluates(tmp_path: Path, capsys:
     env = BipedCommandWalkEnv(task=nominal_task(), episode_duration=SHORT)
     env.reset(options={"speed": 0.1})
     np.testing.assert_array_equal(q["q_ref"][1 : env.frame_skip + 1], env.gait.q[: env.frame_skip])
+    _fine_tune_starts_from_the_weights(tmp_path, Path(zip_), capsys)
+
+
+def _fine_tune_starts_from_the_weights(tmp_path: Path, source: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``init_from``: a new run starts from a policy's weights; a policy of other spaces is refused up front."""
+    from biped.rl.algos import copy_weights, load_policy, make_model, make_vec_env
+    from biped.rl.config import config_for
+
+    cfg = config_for(None, walk_config(tmp_path), init_from=str(source))
+    env = make_vec_env(cfg.env.env_kwargs(), 2, seed=3)
+    model, (src, _) = make_model(cfg, env, None), load_policy(source)
+    obs = env.reset()
+    fresh = model.predict(obs, deterministic=True)[0]
+    assert not np.allclose(fresh, src.predict(obs, deterministic=True)[0])
+    copy_weights(model, source)
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], src.predict(obs, deterministic=True)[0])
+    data = yaml.safe_load(walk_config(tmp_path, observation=["joint_pos", "command", "clock"]).read_text())
+    data["init_from"] = str(source)
+    (tmp_path / "other.yaml").write_text(yaml.safe_dump(data))
+    run = tmp_path / "fine"
+    code, _, err = run_cli(["train", "--config", str(tmp_path / "other.yaml"), "--out", str(run)], capsys)
+    assert_one_line_error(code, err, "observation_space has shape")
+    assert not run.exists()
 
 
 @pytest.mark.parametrize(

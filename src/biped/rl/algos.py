@@ -203,6 +203,30 @@ def make_model(cfg: TrainConfig, env: VecEnv, tensorboard_log: str | None) -> Ba
     return model
 
 
+def copy_weights(model: BaseAlgorithm, source: str | Path) -> None:
+    """Put the network weights of the policy zip ``source`` into ``model`` (fine-tuning: the optimizer, step count
+    and hyperparameters stay ``model``'s). The two must share algorithm, backend, observation and action spaces."""
+    info = read_model_info(source)
+    algo, backend = getattr(model, ALGO_ATTR, None), getattr(model, BACKEND_ATTR, None)
+    if (info.algo, info.backend) != (algo, backend):
+        raise ModelFileError(f"{source}: a {info.backend} {info.algo} model cannot start a {backend} {algo} run")
+    src = algo_classes(info.backend)[info.algo].load(source, device="cpu")
+    for name in ("observation_space", "action_space"):
+        a, b = getattr(src, name), getattr(model, name)
+        if a.shape != b.shape:
+            raise ModelFileError(f"{source}: its {name} has shape {a.shape}, this run's has {b.shape}")
+    if backend == "sb3":
+        model.policy.load_state_dict(src.policy.state_dict())
+        return
+    policy, src_policy = model.policy, src.policy
+    for state in ("actor_state", "vf_state", "qf_state"):
+        if hasattr(policy, state):
+            ours, theirs = getattr(policy, state), getattr(src_policy, state)
+            setattr(policy, state, ours.replace(params=theirs.params))
+            if hasattr(ours, "target_params"):
+                setattr(policy, state, getattr(policy, state).replace(target_params=theirs.target_params))
+
+
 def tag_model(model: BaseAlgorithm, algo: str, env_kwargs: dict[str, Any], backend: Backend = "sb3") -> None:
     """Attach what :func:`load_policy` needs to rebuild the env: saved in the zip by :func:`save_model`."""
     setattr(model, ALGO_ATTR, algo)

@@ -16,7 +16,7 @@ from biped.configio import StrictModel, load_yaml, validate
 from biped.envs.walk_config import WalkTaskConfig
 from biped.errors import ConfigError
 from biped.io import atomic_write_text
-from biped.paths import CONFIG_DIR
+from biped.paths import CONFIG_DIR, MODELS_DIR
 from biped.robot.config import RobotConfig
 
 Algo = Literal["ddpg", "td3", "sac", "ppo"]
@@ -194,6 +194,23 @@ class TrainConfig(StrictModel):
     # Stop when the run's training wall time (summed over its sessions) reaches this, s; the run then counts as
     # finished with the steps it has. None: only `timesteps` ends it.
     time_limit_s: PosFloat | None = None
+    # Start from this policy's weights instead of a fresh network (fine-tuning): a model zip's path, or the name of
+    # a shipped one in biped/models (``walk.zip``). Same algorithm, backend, observation and action spaces.
+    init_from: str | None = None
+
+
+def init_model_path(name: str) -> Path:
+    """The model zip ``init_from`` names: a path as given, else a shipped model of ``biped/models``."""
+    p = Path(name)
+    if p.is_file():
+        return p
+    shipped = MODELS_DIR / p.name
+    if p.parent == Path(".") and shipped.is_file():
+        return shipped
+    raise ConfigError(
+        f"init_from: {name}: no such model file (a path, or a shipped model: "
+        f"{', '.join(sorted(x.name for x in MODELS_DIR.glob('*.zip')))})"
+    )
 
 
 def load_train_config(path: str | Path) -> TrainConfig:

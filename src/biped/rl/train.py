@@ -38,6 +38,7 @@ from biped.errors import BipedError
 from biped.io import write_json
 from biped.rl.algos import (
     ALGO_CLASSES,
+    copy_weights,
     load_policy,
     make_env,
     make_model,
@@ -57,7 +58,7 @@ from biped.rl.callbacks import (
     list_checkpoints,
     save_checkpoint,
 )
-from biped.rl.config import ON_POLICY, TrainConfig, load_train_config, save_config
+from biped.rl.config import ON_POLICY, TrainConfig, init_model_path, load_train_config, save_config
 from biped.rl.signals import graceful_stop
 from biped.robot.config import load_robot
 
@@ -214,11 +215,18 @@ def train(cfg: TrainConfig, out: str | Path, progress: bool = True) -> Path:
         vec_train_freq(cfg.hyper.train_freq, cfg.hyper.gradient_steps, cfg.n_envs)  # refuse before writing anything
     if cfg.env.robot is None:  # pin the physics the run trains on (config.yaml, and every model zip's env keywords)
         cfg = cfg.model_copy(update={"env": cfg.env.model_copy(update={"robot": load_robot()})})
-    out.mkdir(parents=True, exist_ok=True)
-    save_config(cfg, out / CONFIG_FILE)
+    init = None if cfg.init_from is None else init_model_path(cfg.init_from)
     seed_everything(cfg.seed, cfg.torch_threads)
     env = make_vec_env(cfg.env.env_kwargs(), cfg.n_envs, seed=cfg.seed, kind=cfg.vec_env)
     model = make_model(cfg, env, tensorboard_log=str(out / "tb"))
+    if init is not None:
+        try:
+            copy_weights(model, init)
+        except BipedError:
+            env.close()
+            raise
+    out.mkdir(parents=True, exist_ok=True)  # only now: a refused config leaves no half-made run folder
+    save_config(cfg, out / CONFIG_FILE)
     log = _RunLog(out, cfg)
     return _learn(model, cfg, out, log, progress)
 
