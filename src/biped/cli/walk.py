@@ -34,6 +34,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     walk.add_argument("--gains", type=Path, metavar="FILE", help="PID gains YAML (default: configs/pid.yaml)")
     walk.add_argument("--friction", type=bounded_float("--friction", 0.0, 10.0), metavar="MU", help="floor friction")
     walk.add_argument("--mount", choices=("planar", "free"), default="planar")
+    walk.add_argument(
+        "--terrain",
+        nargs="?",
+        const="",
+        metavar="KIND:PARAMS",
+        help="ground to walk on (slope:5, stairs:0.03:0.25, rough:0.01:0.2, patches:0.3:0.5; default flat); "
+        "alone, lists the kinds. On slopes and stairs the gait is planned for the terrain",
+    )
+    walk.add_argument("--blind", action="store_true", help="walk the flat gait whatever the terrain")
     walk.add_argument("--feedforward", action="store_true", help="add mj_inverse feed-forward torques (off: paper)")
     walk.add_argument("--video", action=argparse.BooleanOptionalAction, default=True, help="render walk.mp4")
     walk.add_argument("--bag", type=Path, metavar="PATH", help="also write the run as a ROS bag (.bag or ROS 2 dir)")
@@ -120,8 +129,16 @@ def _walk(args: argparse.Namespace) -> int:
 
     import yaml
 
+    from biped.terrain import kinds_help, parse_terrain
+
+    if args.terrain == "":
+        print(kinds_help())
+        return 0
+    terrain = parse_terrain(args.terrain)
+
     from biped.control.pid import load_gains
     from biped.eval.walk import run_walk
+    from biped.gait.generator import Gait
     from biped.io import atomic_write_text, write_json
     from biped.plots.gait import plot_com_zmp, plot_spline_cycle, plot_tracking
 
@@ -143,6 +160,8 @@ def _walk(args: argparse.Namespace) -> int:
             seed=args.seed,
             record_video=args.video,
             progress=bar.update,
+            terrain=terrain,
+            blind=args.blind,
         )
     out: Path = args.out
     metrics = result.metrics
@@ -152,17 +171,20 @@ def _walk(args: argparse.Namespace) -> int:
         atomic_write_text(out / "gait.yaml", yaml.safe_dump(gait.model_dump(mode="json"), sort_keys=False)),
         atomic_write_text(out / "gains.yaml", yaml.safe_dump(gains.model_dump(mode="json"), sort_keys=False)),
         result.trajectory.save(out / "trajectory.npz"),
-        plot_spline_cycle(result.gait, out / "fig4_spline.png"),
         plot_tracking(result.trajectory, metrics["rmse_rad"], out / "fig5_tracking.png"),
-        plot_com_zmp(result.gait, result.trajectory, robot, out / "com_zmp.png"),
     ]
+    if isinstance(result.gait, Gait):  # the periodic cycle and its flat-ground CoM/ZMP plan
+        written += [
+            plot_spline_cycle(result.gait, out / "fig4_spline.png"),
+            plot_com_zmp(result.gait, result.trajectory, robot, out / "com_zmp.png"),
+        ]
     if args.video and len(result.qpos_frames):
         from tqdm import tqdm
 
         from biped.robot.mjcf import build_model
         from biped.sim.render import render_video
 
-        model = build_model(robot, args.mount)
+        model = build_model(robot, args.mount, terrain=terrain)
         with tqdm(total=len(result.qpos_frames), desc="rendering", unit="frame", file=sys.stderr) as frames:
             written.append(
                 render_video(model, result.qpos_frames, out / "walk.mp4", fps=result.fps, progress=frames.update)

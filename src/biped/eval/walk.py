@@ -15,14 +15,17 @@ from numpy.typing import NDArray
 
 from biped.control.pid import GainsConfig
 from biped.control.servo import JointServos
+from biped.errors import GaitError
 from biped.eval.metrics import gait_metrics
 from biped.gait.generator import Gait, make_gait
 from biped.gait.params import GaitParams
+from biped.gait.terrain import TerrainGait, terrain_gait
 from biped.robot.config import RobotConfig
 from biped.robot.mjcf import Mount
 from biped.sim.render import DEFAULT_FPS, QposRecorder
 from biped.sim.simulator import Simulator
 from biped.sim.trajectory import Trajectory, TrajectoryRecorder
+from biped.terrain.spec import FLAT, Terrain
 
 #: Fall test: the waist (hip axis) below this share of the commanded hip height, or pitched/rolled more than this.
 FALL_HEIGHT_FRACTION = 0.6
@@ -39,12 +42,13 @@ class WalkResult:
     metrics: dict[str, Any]
     qpos_frames: NDArray[np.float64]  # (n_frames, nq) at ``fps``, for the video
     fps: int
-    gait: Gait
+    gait: Gait | TerrainGait
     fall_time: float | None
     fall_reason: str | None
     mount: Mount
     friction: float
     feedforward: bool
+    terrain: Terrain
 
 
 def fall_reason(sim: Simulator, hip_height: float) -> str | None:
@@ -66,27 +70,37 @@ def run_walk(
     fps: int = DEFAULT_FPS,
     record_video: bool = True,
     progress: ProgressCallback | None = None,
+    terrain: Terrain | None = None,
+    blind: bool = False,
 ) -> WalkResult:
     """Start from standing, walk the gait for ``duration`` seconds of simulated time and measure it.
 
     ``friction`` overrides the floor's (None: the robot config's); ``feedforward`` adds the inverse-dynamics torque
     of the reference (``biped.control.feedforward``) to the PID output. ``seed`` is recorded for reproducibility:
     the run itself is deterministic (no noise is injected). ``progress`` is called with the number of physics steps
-    done since its last call. Raises :class:`biped.errors.GaitError` before simulating if the gait is unreachable.
+    done since its last call. ``terrain`` (None: flat): the ground; on slopes and stairs the gait is planned for it
+    (:mod:`biped.gait.terrain`) unless ``blind``, which walks the flat gait over whatever lies ahead. Raises
+    :class:`biped.errors.GaitError` before simulating if the gait is unreachable.
     """
-    planned = make_gait(robot, gait, duration)
-    sim = Simulator(robot, mount)
+    ground = FLAT if terrain is None else terrain
+    planned: Gait | TerrainGait
+    if ground.plannable and not ground.is_flat and not blind:
+        if feedforward:
+            raise GaitError("--feedforward is computed for flat walks only (use --blind, or leave it out)")
+        planned = terrain_gait(robot, gait, duration, ground)
+    else:
+        planned = make_gait(robot, gait, duration)
+    sim = Simulator(robot, mount, terrain=ground)
     if friction is not None:
         sim.set_friction(friction)
-    first = planned.plan.world_state(0.0)
-    sim.reset(planned.initial_pose(), x=float(first.waist_x[0]), pitch=gait.waist_pitch)
+    sim.reset(planned.initial_pose(), x=planned.start_x(), pitch=gait.waist_pitch)
     dt = sim.dt
     n_steps = round(duration / dt)
     t_grid: NDArray[np.float64] = np.arange(n_steps + 1, dtype=float) * dt
     q_ref_all = planned.reference(t_grid)
     qd_ref_all = planned.reference(t_grid, 1)
     tau_ff_all = None
-    if feedforward:
+    if feedforward and isinstance(planned, Gait):
         from biped.control.feedforward import reference_torques
 
         tau_ff_all = reference_torques(robot, planned, t_grid)  # (the servos cancel the back-EMF themselves)
@@ -101,7 +115,7 @@ def run_walk(
     for k in range(n_steps):
         ff = None if tau_ff_all is None else tau_ff_all[k]
         servos.track(q_ref_all[k], qd_ref_all[k], 1, ff)
-        reason = fall_reason(sim, gait.hip_height)
+        reason = fall_reason(sim, planned.params.hip_height)
         if reason is not None and not sim.is_finite():
             fall_time = (k + 1) * dt
             break  # nothing after a blow-up is worth recording
@@ -123,9 +137,10 @@ def run_walk(
     )
     metrics["fall_reason"] = reason
     metrics["commanded"] = {
-        "stride_length_m": gait.stride_length,
-        "period_s": gait.period,
-        "speed_mps": gait.speed,
+        "stride_length_m": planned.params.stride_length,
+        "period_s": planned.params.period,
+        "speed_mps": planned.params.speed,
+        "hip_height_m": planned.params.hip_height,
         "duration_s": duration,
     }
     metrics["setup"] = {
@@ -136,6 +151,13 @@ def run_walk(
         "physics_rate_hz": round(1.0 / dt),
         "pid_rate_hz": round(1.0 / dt),
         "cycles": planned.plan.n_cycles + 1,
+        "terrain": str(ground),
+        "gait": "planned for the terrain"
+        if isinstance(planned, TerrainGait)
+        else "flat (blind)"
+        if not ground.is_flat
+        else "flat",
+        "start_x_m": planned.start_x(),
     }
     return WalkResult(
         trajectory=traj,
@@ -148,4 +170,5 @@ def run_walk(
         mount=mount,
         friction=sim.friction,
         feedforward=feedforward,
+        terrain=ground,
     )

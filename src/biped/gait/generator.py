@@ -55,6 +55,10 @@ class Gait:
         q: NDArray[np.float64] = self.reference(0.0)
         return q
 
+    def start_x(self) -> float:
+        """Waist x in the world at t = 0."""
+        return float(self.plan.world_state(0.0).waist_x[0])
+
 
 def cycles_for(gait: GaitParams, duration: float) -> int:
     """Number of full cycles between start and stop that fit in ``duration``; GaitError when none fits."""

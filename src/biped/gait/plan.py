@@ -73,16 +73,26 @@ class CartesianState:
     waist_z: NDArray[np.float64]  # (n,)
     pitch: NDArray[np.float64]  # (n,) waist pitch
     zmp: NDArray[np.float64]  # (n,) planned whole-body ZMP x
+    foot_pitch: NDArray[np.float64] | None = None  # (n, 2) sole pitch in the world (+ = toes down); None: flat
 
 
 def hip_frame(
-    foot_x: ArrayLike, foot_z: ArrayLike, waist_x: ArrayLike, waist_z: ArrayLike, pitch: ArrayLike
+    foot_x: ArrayLike,
+    foot_z: ArrayLike,
+    waist_x: ArrayLike,
+    waist_z: ArrayLike,
+    pitch: ArrayLike,
+    foot_pitch: ArrayLike | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Sole target ``(x, z, phi)`` in the hip frame for a flat sole in the world under a waist pitched by ``pitch``."""
+    """Sole target ``(x, z, phi)`` in the hip frame for a sole pitched by ``foot_pitch`` in the world (None: flat;
+    + = toes down, so an uphill sole has minus the slope angle) under a waist pitched by ``pitch``."""
     fx, fz, wx, wz, th = (np.asarray(a, dtype=float) for a in (foot_x, foot_z, waist_x, waist_z, pitch))
     dx, dz = fx - wx, fz - wz
     c, s = np.cos(th), np.sin(th)
-    return c * dx - s * dz, s * dx + c * dz, -th + np.zeros_like(dx)
+    phi = -th + np.zeros_like(dx)
+    if foot_pitch is not None:
+        phi = phi + np.asarray(foot_pitch, dtype=float)
+    return c * dx - s * dz, s * dx + c * dz, phi
 
 
 class WalkPlan:
@@ -254,16 +264,23 @@ class WalkPlan:
 
     # ------------------------------------------------------------------ sampling
     def _solve_waist(
-        self, fx: NDArray[np.float64], fz: NDArray[np.float64], com_x: NDArray[np.float64]
+        self,
+        fx: NDArray[np.float64],
+        fz: NDArray[np.float64],
+        com_x: NDArray[np.float64],
+        wz: NDArray[np.float64] | None = None,
+        foot_pitch: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
         """Waist x such that the whole-robot CoM (legs posed by IK) sits at ``com_x``: secant iterations per
-        sample (the CoM moves about 0.7 m per metre of waist, so plain fixed-point steps would also converge)."""
+        sample (the CoM moves about 0.7 m per metre of waist, so plain fixed-point steps would also converge).
+        ``wz``: the waist height per sample (None: the gait's hip height)."""
         g = self.gait
-        wz = np.full(com_x.shape, g.hip_height)
+        if wz is None:
+            wz = np.full(com_x.shape, g.hip_height)
         th = np.full(com_x.shape, g.waist_pitch)
 
         def com_of(wx: NDArray[np.float64]) -> NDArray[np.float64]:
-            q = self.joint_angles(fx, fz, wx, wz, th, check=False)
+            q = self.joint_angles(fx, fz, wx, wz, th, check=False, foot_pitch=foot_pitch)
             out: NDArray[np.float64] = com_position(self.robot, wx, wz, th, np.nan_to_num(q))[..., 0]
             return out
 
@@ -289,14 +306,16 @@ class WalkPlan:
         wz: NDArray[np.float64],
         th: NDArray[np.float64],
         check: bool = True,
+        foot_pitch: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
-        """Joint angles ``[n, 6]`` putting the soles at ``(fx, fz)`` (flat) under the waist; NaN where unreachable
-        (``check=False``) or :class:`biped.errors.UnreachableError` (``check=True``, via ``check_foot_path``)."""
+        """Joint angles ``[n, 6]`` putting the soles at ``(fx, fz)`` (flat, or pitched by ``foot_pitch[n, 2]``)
+        under the waist; NaN where unreachable (``check=False``) or :class:`biped.errors.UnreachableError`
+        (``check=True``, via ``check_foot_path``)."""
         from biped.kinematics.workspace import check_foot_path
 
         legs = []
         for i, side in enumerate(SIDES):
-            x, z, phi = hip_frame(fx[:, i], fz[:, i], wx, wz, th)
+            x, z, phi = hip_frame(fx[:, i], fz[:, i], wx, wz, th, None if foot_pitch is None else foot_pitch[:, i])
             if check:
                 legs.append(check_foot_path(self.robot, x, z, phi, self.gait.knee, label=f"{side} foot path"))
             else:
@@ -330,6 +349,11 @@ class WalkPlan:
         """The whole walk at world times ``t`` (standing still after ``t_end``)."""
         ta = np.atleast_1d(np.asarray(t, dtype=float))
         fx, fz = self._feet(self.swings, ta, self.gait.step_height, (0.0, 0.0))
+        cx, zmp = self.world_com(ta)
+        return self._state(ta, fx, fz, (cx,), zmp)
+
+    def world_com(self, ta: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Planned CoM x and whole-body ZMP x of the walk at world times ``ta``."""
         tau = ta - self.gait.start_duration
         cx, _, _ = self.cycle_com.state(tau)
         zmp = self.cycle_zmp(tau)
@@ -344,7 +368,7 @@ class WalkPlan:
         cx[after], zmp[after] = self.x_final, self.x_final
         before = ta < 0.0  # standing still before the walk begins
         cx[before], zmp[before] = self.start_com.x[0], self.start_com.x[0]
-        return self._state(ta, fx, fz, (cx,), zmp)
+        return cx, zmp
 
 
 def phase_keyframe_times(bounds: ArrayLike, interval: float) -> NDArray[np.float64]:

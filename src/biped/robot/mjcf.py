@@ -20,7 +20,7 @@ always, and no drive at all beyond the no-load speed. ``data.qfrc_actuator`` hol
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import mujoco
 import numpy as np
@@ -29,6 +29,9 @@ from numpy.typing import ArrayLike
 from biped.robot import names
 from biped.robot.config import RobotConfig
 from biped.robot.geometry import AXIS, LINK_COLORS, LinkGeometry, leg_geometry, sole_offset, waist_geometry
+
+if TYPE_CHECKING:
+    from biped.terrain.spec import Terrain
 
 Mount = Literal["planar", "free"]
 MOUNTS: tuple[Mount, ...] = ("planar", "free")
@@ -58,11 +61,16 @@ def touch_zone(side: names.Side) -> str:
 
 
 def build_spec(
-    robot: RobotConfig, mount: Mount = "planar", kp: ArrayLike | None = None, kd: ArrayLike | None = None
+    robot: RobotConfig,
+    mount: Mount = "planar",
+    kp: ArrayLike | None = None,
+    kd: ArrayLike | None = None,
+    terrain: Terrain | None = None,
 ) -> mujoco.MjSpec:
     """Assemble the robot, floor, actuators and sensors as an editable ``MjSpec``. ``kp``, ``kd`` (per joint, in
     :data:`names.JOINT_NAMES` order) are the servos' position and velocity gains; None gives 0, a pure voltage
-    command (:func:`set_servo_gains` changes them on a compiled model)."""
+    command (:func:`set_servo_gains` changes them on a compiled model). ``terrain``: the ground
+    (:mod:`biped.terrain`); None or flat is the paper's floor plane."""
     if mount not in MOUNTS:
         raise ValueError(f"mount must be one of {MOUNTS} (got {mount!r})")
     kp_ = np.broadcast_to(np.zeros(names.N_JOINTS) if kp is None else np.asarray(kp, dtype=float), (names.N_JOINTS,))
@@ -97,10 +105,17 @@ def build_spec(
     )
 
     world = spec.worldbody
-    floor = world.add_geom(name=names.FLOOR, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 0.05], material="grid")
-    floor.friction = [robot.contact.friction, 0.005, 0.0001]
-    floor.priority = 1  # the floor's friction decides every foot contact
-    floor.condim = 3
+    if terrain is None or terrain.is_flat:
+        floor = world.add_geom(
+            name=names.FLOOR, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 0.05], material="grid"
+        )
+        floor.friction = [robot.contact.friction, 0.005, 0.0001]
+        floor.priority = 1  # the floor's friction decides every foot contact
+        floor.condim = 3
+    else:
+        from biped.terrain.build import add_terrain
+
+        add_terrain(spec, terrain, robot.contact.friction, material="grid")
     world.add_light(
         name="sun",
         pos=[0, 0, 4],
@@ -208,10 +223,14 @@ def build_spec(
 
 
 def build_model(
-    robot: RobotConfig, mount: Mount = "planar", kp: ArrayLike | None = None, kd: ArrayLike | None = None
+    robot: RobotConfig,
+    mount: Mount = "planar",
+    kp: ArrayLike | None = None,
+    kd: ArrayLike | None = None,
+    terrain: Terrain | None = None,
 ) -> mujoco.MjModel:
-    """Compile the MuJoCo model (servo gains as in :func:`build_spec`)."""
-    model: mujoco.MjModel = build_spec(robot, mount, kp, kd).compile()
+    """Compile the MuJoCo model (servo gains and terrain as in :func:`build_spec`)."""
+    model: mujoco.MjModel = build_spec(robot, mount, kp, kd, terrain).compile()
     return model
 
 
@@ -228,10 +247,14 @@ def servo_actuator_ids(model: mujoco.MjModel) -> np.ndarray:
 
 
 def to_mjcf(
-    robot: RobotConfig, mount: Mount = "planar", kp: ArrayLike | None = None, kd: ArrayLike | None = None
+    robot: RobotConfig,
+    mount: Mount = "planar",
+    kp: ArrayLike | None = None,
+    kd: ArrayLike | None = None,
+    terrain: Terrain | None = None,
 ) -> str:
     """The model as MJCF XML text."""
-    spec = build_spec(robot, mount, kp, kd)
+    spec = build_spec(robot, mount, kp, kd, terrain)
     spec.compile()
     xml: str = spec.to_xml()
     return xml

@@ -15,6 +15,8 @@ from numpy.typing import ArrayLike, NDArray
 from biped.robot import names
 from biped.robot.config import RobotConfig
 from biped.robot.mjcf import Mount, build_model, joint_dof_indices, joint_qpos_indices, servo_actuator_ids
+from biped.terrain.build import PATCH_PREFIX, is_ground
+from biped.terrain.spec import FLAT, Terrain
 
 _BLOW_UP_WARNINGS = [
     int(mujoco.mjtWarning.mjWARN_BADQPOS),
@@ -40,10 +42,18 @@ def _as_slice(indices: NDArray[np.int_]) -> slice | NDArray[np.int_]:
 class Simulator:
     """One robot in one MuJoCo world."""
 
-    def __init__(self, robot: RobotConfig, mount: Mount = "planar", model: mujoco.MjModel | None = None) -> None:
+    def __init__(
+        self,
+        robot: RobotConfig,
+        mount: Mount = "planar",
+        model: mujoco.MjModel | None = None,
+        terrain: Terrain | None = None,
+    ) -> None:
         self.robot = robot
         self.mount: Mount = mount
-        self.model = build_model(robot, mount) if model is None else model
+        #: The ground (:mod:`biped.terrain`): the fall test measures the waist height above it.
+        self.terrain: Terrain = FLAT if terrain is None else terrain
+        self.model = build_model(robot, mount, terrain=self.terrain) if model is None else model
         self.data = mujoco.MjData(self.model)
         # Views of MjData's arrays, taken once (MjData never reallocates them): each attribute access through the
         # bindings makes a new view, about a microsecond, and the env's step reads dozens of them.
@@ -55,12 +65,19 @@ class Simulator:
         self.dofadr = _as_slice(joint_dof_indices(self.model))
         self.waist_id = self.model.body(names.WAIST).id
         self.floor_id = self.model.geom(names.FLOOR).id
+        geom_names = [self.model.geom(i).name for i in range(self.model.ngeom)]
+        #: Every geom of the ground, and those of them whose friction follows :meth:`set_friction`.
+        self.ground_ids = np.array([i for i, n in enumerate(geom_names) if is_ground(n)])
+        self._floor_friction_ids = np.array([i for i in self.ground_ids if not geom_names[i].startswith(PATCH_PREFIX)])
+        self._is_ground = np.zeros(self.model.ngeom, dtype=bool)
+        self._is_ground[self.ground_ids] = True
+        self._flat = self.terrain.is_flat
         self.servo_ids = _as_slice(servo_actuator_ids(self.model))
         self.foot_geom_ids = np.array([self.model.geom(f"{names.foot_name(s)}_geom").id for s in names.SIDES])
         self.sole_site_ids = np.array([self.model.site(names.sole_site(s)).id for s in names.SIDES])
-        #: Geoms whose contact with the floor is a fall: all but the floor and the feet.
+        #: Geoms whose contact with the ground is a fall: all but the ground and the feet.
         self._fall_geom = np.ones(self.model.ngeom, dtype=bool)
-        self._fall_geom[[self.floor_id, *self.foot_geom_ids]] = False
+        self._fall_geom[[*self.ground_ids, *self.foot_geom_ids]] = False
         self._touch_adr = np.array([self.model.sensor(names.touch_sensor(s)).adr[0] for s in names.SIDES])
         self._sensor = {
             n: slice(self.model.sensor(n).adr[0], self.model.sensor(n).adr[0] + self.model.sensor(n).dim[0])
@@ -169,12 +186,12 @@ class Simulator:
         if d.ncon == 0:
             return np.array(out)
         # Python floats: a handful of contacts, so this beats numpy calls (np.cross alone costs tens of µs).
-        floor, feet = self.floor_id, self.foot_geom_ids.tolist()
+        ground, feet = self._is_ground, self.foot_geom_ids.tolist()
         sites = d.site_xpos[self.sole_site_ids].tolist()
         con, f6 = d.contact, np.zeros(6)
         contacts = zip(con.geom.tolist(), con.frame.tolist(), con.pos.tolist(), strict=True)
         for i, ((g1, g2), frame, pos) in enumerate(contacts):
-            foot = g2 if g1 == floor else g1 if g2 == floor else -1
+            foot = g2 if ground[g1] else g1 if ground[g2] else -1
             if foot not in feet:
                 continue
             k = feet.index(foot)
@@ -198,12 +215,12 @@ class Simulator:
         return self._site_xpos[self.sole_site_ids]
 
     def non_foot_ground_contact(self) -> bool:
-        """True when any robot geom other than a foot touches the floor (a fall)."""
+        """True when any robot geom other than a foot touches the ground (a fall)."""
         if self.data.ncon == 0:
             return False
         g = self.data.contact.geom  # (ncon, 2) geom ids of the active contacts
         other = self._fall_geom[g]
-        on_floor = g == self.floor_id
+        on_floor = self._is_ground[g]
         return bool((on_floor[:, 0] & other[:, 1]).any() or (on_floor[:, 1] & other[:, 0]).any())
 
     def fall_reason(
@@ -214,14 +231,17 @@ class Simulator:
         rpy: NDArray[np.float64] | None = None,
     ) -> str | None:
         """Why the robot counts as fallen now, or None while it stands: the physics blew up, a body other than a
-        foot touches the floor, the waist height (m) leaves ``[min_height, max_height]``, or its roll or pitch
-        exceeds ``max_tilt`` (rad). The one fall test of the spline walk and the RL environment. ``rpy``: the
-        current :meth:`waist_rpy`, if the caller has it already."""
+        foot touches the ground, the waist height above the ground under it (m) leaves ``[min_height,
+        max_height]``, or its roll or pitch exceeds ``max_tilt`` (rad). The one fall test of the spline walk and the
+        RL environment. ``rpy``: the current :meth:`waist_rpy`, if the caller has it already."""
         if not self.is_finite():
             return "physics blew up (NaN/inf state)"
         if self.non_foot_ground_contact():
             return "a body other than a foot touched the ground"
         z = float(self._xpos[self.waist_id, 2])
+        if not self._flat:
+            x, y = self._xpos[self.waist_id, :2].tolist()
+            z -= float(self.terrain.height(x, y))
         if not min_height <= z <= max_height:
             return f"waist height {z:.3f} m outside [{min_height:.3f}, {max_height:.3f}] m"
         roll, pitch, _ = (self.waist_rpy() if rpy is None else rpy).tolist()
@@ -248,10 +268,11 @@ class Simulator:
         return float(self.model.geom_friction[self.floor_id, 0])
 
     def set_friction(self, mu: float) -> None:
-        """Sliding friction of the floor (which decides every foot contact: the floor has contact priority)."""
+        """Sliding friction of the ground (which decides every foot contact: the ground has contact priority),
+        except patches of a terrain's own friction."""
         if not (np.isfinite(mu) and mu > 0):
             raise ValueError(f"friction must be a finite number > 0 (got {mu})")
-        self.model.geom_friction[self.floor_id, 0] = mu
+        self.model.geom_friction[self._floor_friction_ids, 0] = mu
 
     def reset(self, q_joints: ArrayLike | None = None, x: float = 0.0, pitch: float = 0.0) -> None:
         """Zero velocities, controls and time, set joint angles and waist pitch, and set the waist height so that
