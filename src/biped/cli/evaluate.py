@@ -78,6 +78,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="walking-task policies: a zero residual instead, the spline + PID walk alone under the same conditions",
     )
+    p.add_argument(
+        "--terrain",
+        default=None,
+        metavar="KIND:PARAMS",
+        help="ground to evaluate on (slope:5, stairs:0.03:0.25, rough:0.01:0.2, patches:0.3:0.5; biped walk "
+        "--terrain lists them); the policy walks it blind",
+    )
     p.add_argument("--video", action=argparse.BooleanOptionalAction, default=True, help="MP4 of the first episode")
     p.add_argument("--bag", type=Path, default=None, metavar="PATH", help="ROS bag of the first episode")
     p.add_argument("--out", type=Path, default=Path("runs/eval"), metavar="DIR")
@@ -110,6 +117,11 @@ def _eval(args: argparse.Namespace) -> int:
         raise ConfigError(f"--seed must be >= 0 (got {args.seed})")
     model_path = best_model_in(src) if src.is_dir() else src
     robot = policy_robot(args)
+    overrides = {}
+    if args.terrain is not None:
+        from biped.terrain import parse_terrain
+
+        overrides["terrain"] = str(parse_terrain(args.terrain))
     summary, episodes, env = evaluate(
         model_path,
         episodes=args.episodes,
@@ -121,6 +133,7 @@ def _eval(args: argparse.Namespace) -> int:
         push=args.push,
         randomize=args.randomize,
         spline_only=args.spline_only,
+        env_overrides=overrides,
     )
     if robot is not None:
         summary["robot_file"] = str(args.robot)

@@ -19,6 +19,7 @@ from biped.robot import names
 from biped.robot.config import RobotConfig, load_robot
 from biped.robot.mjcf import MOUNTS, Mount, set_servo_gains
 from biped.sim.simulator import CONTACT_THRESHOLD_N, Simulator
+from biped.terrain.spec import Terrain, parse_terrain
 
 ActionMode = Literal["position", "torque"]
 ACTION_MODES: tuple[ActionMode, ...] = ("position", "torque")
@@ -115,6 +116,10 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     plus joint-angle noise U(−``reset_noise_scale``, +``reset_noise_scale``) rad; zero velocity. The floor friction
     is drawn from U(``friction_range``) (paper: 0.5 to 1.0) each episode and reported as ``info["friction"]``.
 
+    ## Terrain
+    ``terrain`` (``"slope:5"``, ``"stairs:0.03:0.25"``, ... :mod:`biped.terrain`; default flat) shapes the ground;
+    the fall test measures the waist above the ground under it. The observation's CoM height stays world z.
+
     ## Episode end
     - Truncation after ``episode_duration`` (20 s = 1000 control steps).
     - Termination on a fall: the waist height leaves ``healthy_z_range`` (m), ``|pitch|`` or ``|roll|`` exceeds
@@ -162,6 +167,7 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         gains: GainsConfig | None = None,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 640),
+        terrain: str | Terrain | None = None,
     ) -> None:
         if mount not in MOUNTS:
             raise ValueError(f"mount must be one of {MOUNTS} (got {mount!r})")
@@ -177,7 +183,9 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         )
         self.mount: Mount = mount
         self.action_mode: ActionMode = action_mode
-        self.sim = Simulator(self.robot, mount)
+        #: The ground (``KIND:PARAMS`` or a :class:`~biped.terrain.Terrain`; None: the paper's flat floor).
+        self.terrain = parse_terrain(terrain, "terrain")
+        self.sim = Simulator(self.robot, mount, terrain=self.terrain)
         self.frame_skip = max(1, round(CONTROL_DT / self.sim.dt)) if frame_skip is None else int(frame_skip)
         self.control_dt = self.sim.dt * self.frame_skip
         self.max_steps = round(episode_duration / self.control_dt)

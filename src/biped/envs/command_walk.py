@@ -25,6 +25,7 @@ from biped.robot import names
 from biped.robot.config import RobotConfig
 from biped.robot.mjcf import Mount
 from biped.sim.simulator import CONTACT_THRESHOLD_N
+from biped.terrain.spec import Terrain
 
 #: Scale of each observation block (the network sees value × scale): velocities and the command to order one.
 OBS_SCALE: dict[str, float] = {"joint_vel": 0.1, "imu_gyro": 0.25, "imu_accel": 1.0 / 9.81, "command": 2.0}
@@ -84,6 +85,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         gains: GainsConfig | None = None,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 640),
+        terrain: str | Terrain | None = None,
     ) -> None:
         self.task = (
             WalkTaskConfig() if task is None else task if isinstance(task, WalkTaskConfig) else WalkTaskConfig(**task)
@@ -99,6 +101,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
             gains=gains,
             render_mode=render_mode,
             render_size=render_size,
+            terrain=terrain,
         )
         self.weights = eq4_weights(w)  # eq. (4)'s penalties as the walking reward weighs them
         self.episode_duration = float(episode_duration)
@@ -113,7 +116,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
                 f"action.bound of {names.JOINT_NAMES[j]} = {bound[j]} rad exceeds its joint range {span[j]:.3f} rad"
             )
         self.residual_bound = bound
-        self.masses = MassScaler(self.sim.model)
+        self.masses = MassScaler(self.sim.model, self.sim.data)
         self.motors = MotorStrength(self.sim.model)
         self.pusher = PushApplier(self.sim)
         self.obs_names = self.task.observation

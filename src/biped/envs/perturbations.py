@@ -7,7 +7,9 @@ Each changer keeps the nominal values it started from, so a draw never compounds
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
+import gymnasium as gym
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -18,18 +20,25 @@ from biped.sim.simulator import Simulator
 
 
 class MassScaler:
-    """Scales the mass and rotational inertia of every link of the robot (one factor per link)."""
+    """Scales the mass and rotational inertia of every link of the robot (one factor per link) and adds a payload
+    (a point mass at the waist's centre of mass). With ``data``, MuJoCo's mass-dependent constants (subtree masses,
+    which the CoM sensors divide by, and the constraint solver's inverse weights) are recomputed with
+    ``mj_setConst``, which overwrites ``data``'s state: apply before a reset (or see :class:`Perturbed`)."""
 
-    def __init__(self, model: mujoco.MjModel) -> None:
-        self.model = model
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None) -> None:
+        self.model, self.data = model, data
         self.ids = np.array([model.body(n).id for n in names.LINK_NAMES])
+        self.waist = model.body(names.WAIST).id
         self.mass0 = model.body_mass[self.ids].copy()
         self.inertia0 = model.body_inertia[self.ids].copy()
 
-    def apply(self, factors: NDArray[np.float64]) -> None:
+    def apply(self, factors: NDArray[np.float64], payload_kg: float = 0.0) -> None:
         f = np.asarray(factors, dtype=float).reshape(len(self.ids))
         self.model.body_mass[self.ids] = self.mass0 * f
         self.model.body_inertia[self.ids] = self.inertia0 * f[:, None]
+        self.model.body_mass[self.waist] += payload_kg  # a point mass at the body's CoM adds no rotational inertia
+        if self.data is not None:
+            mujoco.mj_setConst(self.model, self.data)
 
 
 class MotorStrength:
@@ -116,3 +125,68 @@ class PushApplier:
     def set(self, force: float) -> None:
         self.force = force
         self.sim.data.xfrc_applied[self.sim.waist_id, 0] = force
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """One fixed condition for every episode of an env (the robustness suite's cells): a payload on the waist
+    (kg), every servo's strength scaled by ``motor_strength``, and, with ``push_impulse``, one push on the waist of
+    that impulse (N·s, sign alternating with the episode) at a seeded random time of ``push_window`` (s)."""
+
+    payload_kg: float = 0.0
+    motor_strength: float = 1.0
+    push_impulse: float = 0.0
+    push_duration: float = 0.1
+    push_window: tuple[float, float] = (3.0, 14.0)
+
+
+class Perturbed(gym.Wrapper[Any, Any, Any, Any]):
+    """Applies a :class:`Perturbation` to any of the biped's envs (the paper's or the walking task) after its own
+    reset, with the same changers the walking task randomizes with. Pushes are applied on the control grid, so
+    their impulse is exact for a duration that is a whole number of control steps."""
+
+    def __init__(self, env: gym.Env[Any, Any], perturbation: Perturbation, seed: int = 0) -> None:
+        super().__init__(env)
+        base = env.unwrapped
+        self.sim: Simulator = base.sim  # type: ignore[attr-defined]
+        self.control_dt: float = base.control_dt  # type: ignore[attr-defined]
+        self.gains = base.servos.gains  # type: ignore[attr-defined]
+        self.p = perturbation
+        self.masses = MassScaler(self.sim.model, self.sim.data)
+        self.motors = MotorStrength(self.sim.model)
+        self.rng = np.random.default_rng(seed)
+        self.episode = 0
+        self.push: Push | None = None
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        sim, p = self.sim, self.p
+        if p.payload_kg:
+            spec = mujoco.mjtState.mjSTATE_INTEGRATION
+            state = np.empty(mujoco.mj_stateSize(sim.model, spec))
+            mujoco.mj_getState(sim.model, sim.data, state, spec)
+            self.masses.apply(np.ones(len(self.masses.ids)), p.payload_kg)
+            mujoco.mj_setState(sim.model, sim.data, state, spec)
+            sim.forward()
+        if p.motor_strength != 1.0:
+            self.motors.apply(np.full(names.N_JOINTS, p.motor_strength), self.gains.kp, self.gains.kd)
+        self.push = None
+        if p.push_impulse:
+            steps = np.arange(round(p.push_window[0] / self.control_dt), round(p.push_window[1] / self.control_dt))
+            t0 = float(self.rng.choice(steps)) * self.control_dt
+            sign = 1.0 if self.episode % 2 == 0 else -1.0
+            self.push = Push(t0, p.push_duration, sign * p.push_impulse)
+        self.episode += 1
+        info = dict(info)
+        info["perturbation"] = {
+            "payload_kg": p.payload_kg,
+            "motor_strength": p.motor_strength,
+            "push": None if self.push is None else (self.push.t0, self.push.impulse),
+        }
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        if self.push is not None:
+            t = self.sim.time + 0.5 * self.sim.dt  # the control step about to run starts at sim.time
+            self.sim.data.xfrc_applied[self.sim.waist_id, 0] = self.push.force if self.push.active(t) else 0.0
+        return self.env.step(action)  # type: ignore[return-value]

@@ -89,9 +89,18 @@ class EnvConfig(StrictModel):
     robot: RobotConfig | None = None
     # The walking task (biped.envs.walk_config); None: the paper's task.
     task: WalkTaskConfig | None = None
+    # The ground, KIND:PARAMS (biped.terrain: slope:5, stairs:0.03:0.25, rough:0.01:0.2, patches:0.3:0.5); None: flat.
+    terrain: str | None = None
 
     @model_validator(mode="after")
     def _ordered(self) -> EnvConfig:
+        if self.terrain is not None:
+            from biped.terrain import parse_terrain
+
+            try:
+                parse_terrain(self.terrain, "env.terrain")
+            except ConfigError as err:
+                raise ValueError(str(err).removeprefix("env.terrain: ")) from None
         if self.friction_low > self.friction_high:
             raise ValueError(f"friction_low ({self.friction_low}) must be <= friction_high ({self.friction_high})")
         if self.task is not None:
@@ -121,6 +130,7 @@ class EnvConfig(StrictModel):
                 "friction_range": (self.friction_low, self.friction_high),
                 "episode_duration": self.episode_duration,
                 **({} if self.robot is None else {"robot": self.robot}),
+                **({} if self.terrain is None else {"terrain": self.terrain}),
             }
         return {
             "mount": self.mount,
@@ -129,6 +139,7 @@ class EnvConfig(StrictModel):
             "episode_duration": self.episode_duration,
             **self.reward.env_kwargs(),
             **({} if self.robot is None else {"robot": self.robot}),
+            **({} if self.terrain is None else {"terrain": self.terrain}),
         }
 
 

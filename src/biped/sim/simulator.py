@@ -83,10 +83,14 @@ class Simulator:
             n: slice(self.model.sensor(n).adr[0], self.model.sensor(n).adr[0] + self.model.sensor(n).dim[0])
             for n in (names.IMU_QUAT, names.IMU_GYRO, names.IMU_ACCEL, names.COM_POS, names.COM_VEL)
         }
-        self.total_mass = float(self.model.body_subtreemass[self.waist_id])
         #: Scratch copy for :meth:`foot_wrenches`, so that reading the contact forces leaves ``data`` untouched;
         #: made at the first call (training never reads wrenches: its envs need not carry a second MjData).
         self._wrench_scratch: tuple[mujoco.MjData, NDArray[np.float64]] | None = None
+
+    @property
+    def total_mass(self) -> float:
+        """Mass of the whole robot now (a payload or a mass draw included), kg."""
+        return float(self.model.body_subtreemass[self.waist_id])
 
     # ------------------------------------------------------------------ time
     @property
