@@ -1,5 +1,5 @@
-# Push recovery: configs/walk.yaml's task, fine-tuned from the shipped walking policy (models/walk.zip) with harder
-# and more frequent pushes (docs/rl.md "Push recovery"). Everything else as walk.yaml.
+# Push recovery: configs/walk.yaml's task, fine-tuned from the shipped walking policy (models/walk.zip) on 8-s
+# episodes with one push of 1-3 N·s each (docs/rl.md "Push recovery"). Everything else as walk.yaml.
 init_from: walk.zip
 algo: ppo
 backend: sbx
@@ -11,7 +11,7 @@ env:
   mount: planar
   friction_low: 0.5
   friction_high: 1.0
-  episode_duration: 20.0
+  episode_duration: 8.0           # short episodes, one push each: more pushes per hour of training
   task:
     command: {low: 0.0, high: 0.5, levels: 11}     # m/s, one reference gait per level; 0.23 = configs/gait.yaml
     fast_gait: {speed: 0.5, period: 1.2, hip_height: 0.56, double_support_fraction: 0.1, start_duration: 1.5}
@@ -25,7 +25,7 @@ env:
       motor_strength: {low: 0.85, high: 1.15}   # x each servo's torque
       latency: {low: 0.0, high: 0.02}           # s, up to one control step
       noise: {joint_pos: 0.005, joint_vel: 0.1, imu_quat: 0.01, imu_gyro: 0.05, imu_accel: 0.3}
-      push: {per_episode: 3, impulse: {low: 1.0, high: 3.0}, duration: 0.1}   # N·s on the waist, ± x
+      push: {per_episode: 1, impulse: {low: 1.0, high: 3.0}, duration: 0.1}   # N·s on the waist, ± x
     reset_noise: 0.02
 hyper:
   learning_rate: 0.0001
@@ -41,4 +41,4 @@ eval_freq: 50000
 eval_episodes: 5
 eval_seed: 1000000
 torch_threads: 1
-time_limit_s: 4800           # 80 min of fine-tuning on one core
+time_limit_s: 4200           # 70 min of fine-tuning

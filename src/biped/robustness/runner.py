@@ -15,7 +15,7 @@ import math
 import os
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from multiprocessing import get_context
 from pathlib import Path
@@ -77,7 +77,14 @@ def _env_and_actor(task: Task) -> tuple[Any, Any]:
     env = make_task_env(kwargs).unwrapped
     if actor is None:
         actor = ZeroResidual(int(np.prod(env.action_space.shape or (1,))))
-    return Perturbed(env, cond.perturbation, seed=task.seed + 1000 * task.cell), actor
+    # the push lands mid-walk, at least 3 s before the episode ends (20-s episodes: 3 to 14 s, as Perturbation says)
+    lo, hi = cond.perturbation.push_window
+    window = (lo, max(lo + base_dt(env), min(hi, task.duration - 3.0)))
+    return Perturbed(env, replace(cond.perturbation, push_window=window), seed=task.seed + 1000 * task.cell), actor
+
+
+def base_dt(env: Any) -> float:
+    return float(env.unwrapped.control_dt)
 
 
 def run_task(task: Task) -> list[dict[str, Any]]:
