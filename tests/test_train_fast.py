@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import time
 import zipfile
 from pathlib import Path
 
@@ -174,3 +175,8 @@ def test_a_time_limit_ends_the_run_as_finished(tmp_path: Path) -> None:
     resume(run, progress=False)
     again = json.loads((run / "run.json").read_text())
     assert again["timesteps"] == info["timesteps"] and again["status"] == "finished"
+    # the limit counts from the command's start: a command that spent its budget starting up trains (almost) nothing
+    late = tmp_path / "late"
+    train(tiny("ddpg", timesteps=100_000, time_limit_s=30.0), late, progress=False, started=time.time() - 40.0)
+    info = json.loads((late / "run.json").read_text())
+    assert info["status"] == "finished" and info["timesteps"] <= 2 and info["wall_s_total"] >= 40.0

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import time
 from collections.abc import Callable, Sequence
 from typing import NoReturn
 
@@ -39,8 +40,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> NoReturn:
+    started = time.time()
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.started = started  # when the command began (biped train's time limit counts from here)
     handler: Handler = args.handler
     try:
         code = handler(args) or 0

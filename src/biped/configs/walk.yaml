@@ -41,4 +41,4 @@ eval_freq: 50000
 eval_episodes: 5
 eval_seed: 1000000
 torch_threads: 1
-time_limit_s: 870            # training stops here: with start-up, the command takes at most 15 min on the 2-core machine
+time_limit_s: 870            # s from the command's start (start-up included): the whole command takes < 15 min

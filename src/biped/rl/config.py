@@ -202,8 +202,9 @@ class TrainConfig(StrictModel):
     eval_episodes: PosInt = 5
     eval_seed: Annotated[int, Field(ge=0)] = 1_000_000  # seed of the first evaluation episode, every time
     torch_threads: PosInt = 1  # PyTorch threads; 1 also makes JAX (sbx) compute on one thread
-    # Stop when the run's training wall time (summed over its sessions) reaches this, s; the run then counts as
-    # finished with the steps it has. None: only `timesteps` ends it.
+    # Stop when the run's wall time (summed over its sessions, each counted from its command's start: imports, gait
+    # planning and JIT included) reaches this, s; the run then counts as finished with the steps it has. None: only
+    # `timesteps` ends it.
     time_limit_s: PosFloat | None = None
     # Start from this policy's weights instead of a fresh network (fine-tuning): a model zip's path, or the name of
     # a shipped one in biped/models (``walk.zip``). Same algorithm, backend, observation and action spaces.

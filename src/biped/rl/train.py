@@ -96,7 +96,7 @@ def _versions(backend: str = "sb3") -> dict[str, str]:
 class _RunLog:
     """``run.json``: updated at start, at every checkpoint and at the end."""
 
-    def __init__(self, out: Path, cfg: TrainConfig) -> None:
+    def __init__(self, out: Path, cfg: TrainConfig, started: float | None = None) -> None:
         self.path = out / RUN_FILE
         old: dict[str, Any] = json.loads(self.path.read_text()) if self.path.is_file() else {}
         self.data: dict[str, Any] = {
@@ -110,7 +110,7 @@ class _RunLog:
             "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "processor": platform.machine()},
             "versions": _versions(cfg.backend),
         }
-        self.t0 = time.time()
+        self.t0 = time.time() if started is None else started  # the session's wall time counts from here
         self.data["sessions"].append(
             {"started": datetime.now(UTC).isoformat(timespec="seconds"), "argv": sys.argv, "pid": os.getpid()}
         )
@@ -206,8 +206,11 @@ def _learn(model: BaseAlgorithm, cfg: TrainConfig, out: Path, log: _RunLog, prog
     return checkpoint_paths(out / "checkpoints", steps)[0]
 
 
-def train(cfg: TrainConfig, out: str | Path, progress: bool = True) -> Path:
-    """Start a new run in ``out`` (which must not hold a run already). Returns the last checkpoint's model zip."""
+def train(cfg: TrainConfig, out: str | Path, progress: bool = True, started: float | None = None) -> Path:
+    """Start a new run in ``out`` (which must not hold a run already). Returns the last checkpoint's model zip.
+    ``started``: when the command began (``time.time()``; default now): the run's wall time, and so
+    ``time_limit_s``, counts from there, start-up (imports, gait planning, JIT) included."""
+    started = time.time() if started is None else started
     out = Path(out)
     if (out / CONFIG_FILE).exists():
         raise RunDirError(f"{out} already holds a run; resume it with --resume {out} or choose another --out")
@@ -227,13 +230,14 @@ def train(cfg: TrainConfig, out: str | Path, progress: bool = True) -> Path:
             raise
     out.mkdir(parents=True, exist_ok=True)  # only now: a refused config leaves no half-made run folder
     save_config(cfg, out / CONFIG_FILE)
-    log = _RunLog(out, cfg)
+    log = _RunLog(out, cfg, started)
     return _learn(model, cfg, out, log, progress)
 
 
-def resume(out: str | Path, timesteps: int | None = None, progress: bool = True) -> Path:
+def resume(out: str | Path, timesteps: int | None = None, progress: bool = True, started: float | None = None) -> Path:
     """Continue the run in ``out`` from its newest checkpoint (model + replay buffer); the step count continues.
-    ``timesteps`` raises (or lowers) the run's total step budget."""
+    ``timesteps`` raises (or lowers) the run's total step budget; ``started`` as in :func:`train`."""
+    started = time.time() if started is None else started
     out = Path(out)
     if not (out / CONFIG_FILE).is_file():
         raise RunDirError(f"{out}: not a run folder (no {CONFIG_FILE})")
@@ -254,7 +258,7 @@ def resume(out: str | Path, timesteps: int | None = None, progress: bool = True)
     if not on_policy:
         model.load_replay_buffer(buf_path)  # type: ignore[attr-defined]
     tag_model(model, cfg.algo, cfg.env.env_kwargs(), cfg.backend)
-    log = _RunLog(out, cfg)
+    log = _RunLog(out, cfg, started)
     return _learn(model, cfg, out, log, progress)
 
 
