@@ -327,7 +327,7 @@ def _fine_tune_starts_from_the_weights(tmp_path: Path, source: Path, capsys: pyt
     cfg = config_for(None, walk_config(tmp_path), init_from=str(source))
     env = make_vec_env(cfg.env.env_kwargs(), 2, seed=3)
     model, (src, _) = make_model(cfg, env, None), load_policy(source)
-    obs = env.reset()
+    obs: Any = env.reset()
     fresh = model.predict(obs, deterministic=True)[0]
     assert not np.allclose(fresh, src.predict(obs, deterministic=True)[0])
     copy_weights(model, source)

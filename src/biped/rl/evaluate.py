@@ -160,7 +160,7 @@ def evaluate(
     (``randomize``: its training randomization), at the command ``speed`` when given, with one push of ``push`` N·s
     when given. ``spline_only`` runs a zero residual instead of the policy (:class:`ZeroResidual`): the spline + PID
     walk alone, under the same conditions."""
-    model, env_kwargs = load_policy(model_path)
+    model, env_kwargs = load_actor(model_path)
     env_kwargs.update(env_overrides or {})
     if "task" in env_kwargs:
         from biped.envs.walk_config import evaluation_task
@@ -176,6 +176,12 @@ def evaluate(
         env_kwargs["robot"] = robot
     env = make_task_env(env_kwargs).unwrapped
     assert isinstance(env, BipedWalkEnv)
+    expected = getattr(model, "obs_size", None)  # an ONNX actor: its input size against this env's observation
+    if expected is not None and expected != int(np.prod(env.observation_space.shape or (0,))):
+        raise ConfigError(
+            f"{model_path}: the policy takes {expected} observation entries, its env gives "
+            f"{int(np.prod(env.observation_space.shape or (0,)))}"
+        )
     actor: Any = model
     if spline_only:
         if not (isinstance(env, BipedCommandWalkEnv) and env.task.action.mode == "residual"):
@@ -186,6 +192,17 @@ def evaluate(
     if spline_only:
         summary["controller"] = "spline + PID alone (zero residual)"
     return summary, eps, env
+
+
+def load_actor(path: str | Path) -> tuple[Any, dict[str, Any]]:
+    """A policy with SB3's ``predict`` and its env keywords: a model zip (SB3/SBX), or an exported ``.onnx`` with
+    its sidecar, run by onnxruntime (:class:`biped.deploy.onnx_export.OnnxPolicy`)."""
+    if Path(path).suffix == ".onnx":
+        from biped.deploy.onnx_export import OnnxPolicy
+
+        policy = OnnxPolicy(path)
+        return policy, policy.env_kwargs
+    return load_policy(path)
 
 
 class ZeroResidual:
