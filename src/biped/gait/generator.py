@@ -29,21 +29,17 @@ ZMP_ITERATIONS = 4
 _FD_STEP = 1e-3  # s, central differences of the planned waist motion
 
 
-@dataclass(frozen=True)
-class Gait:
-    """A walk ready to run: its plan, the spline reference, and the keyframes the splines pass through."""
+class PlannedWalk:
+    """What a walk ready to run offers the runner and the metrics, whatever the ground (mixed into :class:`Gait` and
+    :class:`biped.gait.terrain.TerrainGait`): both have a ``plan`` and a ``reference``."""
 
-    params: GaitParams
     plan: WalkPlan
-    reference: GaitReference
-    cycle_keys: Keyframes  # cycle coordinates, phase 0..T
-    start_keys: Keyframes  # world time
-    stop_keys: Keyframes  # world time
-    zmp_error: float  # max |whole-body ZMP of the reference - planned ZMP| over the walk, m
+    reference: Any
 
     @property
-    def footholds(self) -> NDArray[np.float64]:
-        return self.plan.footholds
+    def x_offset(self) -> float:
+        """World x of the plan's origin (the robot's start), m."""
+        return 0.0
 
     @property
     def walking_window(self) -> tuple[float, float]:
@@ -57,7 +53,24 @@ class Gait:
 
     def start_x(self) -> float:
         """Waist x in the world at t = 0."""
-        return float(self.plan.world_state(0.0).waist_x[0])
+        return float(self.plan.world_state(0.0).waist_x[0]) + self.x_offset
+
+
+@dataclass(frozen=True)
+class Gait(PlannedWalk):
+    """A walk ready to run: its plan, the spline reference, and the keyframes the splines pass through."""
+
+    params: GaitParams
+    plan: WalkPlan
+    reference: GaitReference
+    cycle_keys: Keyframes  # cycle coordinates, phase 0..T
+    start_keys: Keyframes  # world time
+    stop_keys: Keyframes  # world time
+    zmp_error: float  # max |whole-body ZMP of the reference - planned ZMP| over the walk, m
+
+    @property
+    def footholds(self) -> NDArray[np.float64]:
+        return self.plan.footholds
 
 
 def cycles_for(gait: GaitParams, duration: float) -> int:

@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 
 from biped.errors import GaitError, UnreachableError
-from biped.gait.generator import Gait, make_gait
+from biped.gait.generator import Gait, PlannedWalk, make_gait
 from biped.gait.params import GaitParams
 from biped.gait.plan import CartesianState, WalkPlan, ZmpCorrection, phase_keyframe_times
 from biped.gait.spline import Keyframes, clamped_spline
@@ -169,7 +169,7 @@ class WorldReference:
 
 
 @dataclass(frozen=True)
-class TerrainGait:
+class TerrainGait(PlannedWalk):
     """A walk planned for a known terrain (the same interface as :class:`biped.gait.generator.Gait` where the
     walk and the metrics need it)."""
 
@@ -189,18 +189,6 @@ class TerrainGait:
         f = self.plan.footholds.copy()
         f[:, 2] += self.x_offset
         return f
-
-    @property
-    def walking_window(self) -> tuple[float, float]:
-        return self.plan.t_start, self.plan.t_stop
-
-    def initial_pose(self) -> NDArray[np.float64]:
-        q: NDArray[np.float64] = self.reference(0.0)
-        return q
-
-    def start_x(self) -> float:
-        """Waist x in the world at t = 0."""
-        return float(self.plan.world_state(0.0).waist_x[0]) + self.x_offset
 
 
 def _edges(terrain: Terrain) -> NDArray[np.float64]:
