@@ -3,6 +3,7 @@ the gait planned for slopes and stairs climbs where the flat gait falls, and an 
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -146,3 +147,15 @@ def test_a_payload_adds_its_mass_and_moves_the_com_sensor(robot: RobotConfig) ->
     assert sim.total_mass == pytest.approx(robot.total_mass + 1.5)
     m, x = sim.model.body_mass, sim.data.xipos
     np.testing.assert_allclose(sim.com_pos(), (m[:, None] * x).sum(0) / m.sum(), atol=1e-12)
+
+
+def test_biped_eval_runs_a_policy_on_a_terrain(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from biped.paths import MODELS_DIR
+
+    argv = ["eval", str(MODELS_DIR / "walk.zip"), "--terrain", "slope:3", "--speed", "0.23", "--episodes", "1"]
+    code, _, err = run_cli([*argv, "--no-video", "--out", str(tmp_path)], capsys)
+    assert code == 0, err
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["env"]["terrain"] == "slope:3"
+    heights = np.load(tmp_path / "episode_0.npz")["sole_pos"][:, :, 2]
+    assert heights.max() > 0.1  # it walked up the incline (0.05 m per metre)
