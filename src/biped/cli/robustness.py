@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="'spline' (the spline + PID walk alone) or a policy zip; repeatable (default: spline and every "
         "shipped policy in models/)",
     )
-    p.add_argument("--episodes", type=positive_int("--episodes"), default=4, metavar="N", help="per cell")
+    p.add_argument("--episodes", type=positive_int("--episodes"), default=6, metavar="N", help="per cell")
     p.add_argument("--families", metavar="A,B", help="only these families (default: all)")
     p.add_argument("--duration", type=bounded_float("--duration", 0.0, 120.0), default=20.0, metavar="S")
     p.add_argument("--seed", type=int_in_range("--seed", 0), default=0, metavar="S")
