@@ -13,7 +13,6 @@ keywords the policy was trained with, so ``biped eval OUT.onnx`` rebuilds the sa
 from __future__ import annotations
 
 import json
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,7 +22,13 @@ from numpy.typing import NDArray
 
 from biped.errors import BipedError
 from biped.io import atomic_write_text
-from biped.rl.algos import ENV_KWARGS_ATTR, ModelFileError, load_policy, read_model_info
+from biped.rl.algos import (
+    ModelFileError,
+    env_kwargs_from_json,
+    env_kwargs_to_json,
+    load_policy,
+    read_model_info,
+)
 from biped.robot import names
 
 SIDECAR_FORMAT = "biped-onnx-policy/1"
@@ -237,8 +242,6 @@ def export_onnx(model_path: str | Path, out: str | Path) -> tuple[Path, Path]:
     if layers[0].w.shape[0] != obs_dim or layers[-1].w.shape[1] != low.size:
         raise ModelFileError(f"{model_path}: the actor's layers do not match its spaces")
     onnx_model = build_onnx(layers, after, low, high)
-    with zipfile.ZipFile(model_path) as zf:
-        raw_kwargs = json.loads(zf.read("data")).get(ENV_KWARGS_ATTR) or {}
     sidecar: dict[str, Any] = {
         "format": SIDECAR_FORMAT,
         "source": str(model_path),
@@ -249,7 +252,7 @@ def export_onnx(model_path: str | Path, out: str | Path) -> tuple[Path, Path]:
         "control_dt_s": 0.02,
         "observation": observation_entries(env_kwargs),
         "action": action_entries(env_kwargs),
-        "env_kwargs": raw_kwargs,
+        "env_kwargs": env_kwargs_to_json(env_kwargs),
     }
     if len(sidecar["observation"]) != obs_dim:
         raise ModelFileError(f"{model_path}: {len(sidecar['observation'])} named observation entries for {obs_dim}")
@@ -289,20 +292,8 @@ class OnnxPolicy:
 
     @property
     def env_kwargs(self) -> dict[str, Any]:
-        """The env keywords the policy was trained with, validated as :func:`read_model_info` does."""
-        from biped.configio import validate
-        from biped.robot.config import RobotConfig
-
-        kw = dict(self.meta["env_kwargs"])
-        if "friction_range" in kw:
-            kw["friction_range"] = tuple(kw["friction_range"])
-        if isinstance(kw.get("robot"), dict):
-            kw["robot"] = validate(RobotConfig, kw["robot"], "sidecar robot")
-        if isinstance(kw.get("task"), dict):
-            from biped.envs.walk_config import WalkTaskConfig
-
-            kw["task"] = validate(WalkTaskConfig, kw["task"], "sidecar task")
-        return kw
+        """The env keywords the policy was trained with, validated as a model zip's are."""
+        return env_kwargs_from_json(self.meta["env_kwargs"], "sidecar")
 
     def predict(self, obs: Any, deterministic: bool = True) -> tuple[NDArray[np.float32], None]:
         x = np.asarray(obs, dtype=np.float32)

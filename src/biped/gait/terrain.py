@@ -255,11 +255,12 @@ def _plan_terrain(
     return TerrainPlan(robot, gait, flat.n_cycles, terrain, offset, flat.correction), margin
 
 
-def _check_swings(plan: TerrainPlan, t: NDArray[np.float64]) -> None:
-    """Raise GaitError when a swinging sole (its heel-to-toe line, sampled every 5 mm) dips into the ground, or
-    passes a step edge with less than :data:`SWING_CLEARANCE`."""
+def _check_swings(plan: TerrainPlan, st: CartesianState) -> None:
+    """Raise GaitError when a swinging sole (its heel-to-toe line, sampled every 5 mm) of the planned states ``st``
+    dips into the ground, or passes a step edge with less than :data:`SWING_CLEARANCE`."""
     d = plan.robot.dimensions
-    fx, fz, pitch = plan.terrain_feet(t)
+    t, fx, fz, pitch = st.t, st.foot_x, st.foot_z, st.foot_pitch
+    assert pitch is not None  # a terrain plan's states carry the soles' pitch
     along = np.linspace(-d.heel_length, d.foot_length - d.heel_length, 31)
     edges = plan.terrain.edges if isinstance(plan.terrain, Stairs) else np.zeros(0)
     for sw in plan.swings:
@@ -283,23 +284,22 @@ def _check_swings(plan: TerrainPlan, t: NDArray[np.float64]) -> None:
 
 
 def _max_walkable(
-    robot: RobotConfig, gait: GaitParams, duration: float, terrain: Terrain, flats: dict[str, Gait | GaitError]
+    robot: RobotConfig, gait: GaitParams, duration: float, terrain: Slope | Stairs, flats: dict[str, Gait | GaitError]
 ) -> float:
-    """The largest step height (stairs) or slope angle (slopes) of ``terrain``'s kind the gait reaches."""
+    """The largest step height (stairs) or slope angle (slopes) of ``terrain``'s kind the gait reaches, with the same
+    sign and tread."""
+    value0 = terrain.step_height if isinstance(terrain, Stairs) else terrain.angle
 
     def walkable(value: float) -> bool:
-        t: Terrain = (
-            Stairs(math.copysign(value, terrain.step_height), terrain.step_depth)
-            if isinstance(terrain, Stairs)
-            else Slope(math.copysign(value, terrain.angle if isinstance(terrain, Slope) else 1.0))
-        )
+        v = math.copysign(value, value0)
+        t = Stairs(v, terrain.step_depth) if isinstance(terrain, Stairs) else Slope(v)
         try:
             _build(robot, gait, duration, t, flats)
         except GaitError:
             return False
         return True
 
-    hi = abs(terrain.step_height) if isinstance(terrain, Stairs) else abs(getattr(terrain, "angle", 0.0))
+    hi = abs(value0)
     lo = 0.0
     for _ in range(6):
         mid = 0.5 * (lo + hi)
@@ -319,8 +319,9 @@ def _build(
             dense = np.arange(0.0, plan.t_end + TERRAIN_CHECK_INTERVAL, TERRAIN_CHECK_INTERVAL)
             reference = WorldReference(clamped_spline(keys, np.zeros(N_JOINTS), np.zeros(N_JOINTS)), plan.t_end)
             check_joint_limits(robot, reference(dense).reshape(-1, 2, 3))
-            plan.angles(plan.world_state(dense))
-            _check_swings(plan, dense)
+            dense_state = plan.world_state(dense)
+            plan.angles(dense_state)
+            _check_swings(plan, dense_state)
         except (GaitError, UnreachableError) as err:
             problems.append(f"stride {g.stride_length:g} m: {err}")
             continue
@@ -337,7 +338,13 @@ def terrain_gait(robot: RobotConfig, gait: GaitParams, duration: float, terrain:
     try:
         return _build(robot, gait, duration, terrain, flats)
     except GaitError as err:
-        what, unit = ("step_height", "m") if isinstance(terrain, Stairs) else ("angle", "deg")
+        what = _limit_field(terrain)
+        unit = next(p.unit for p in terrain.params if p.name == what)
         limit = _max_walkable(robot, gait, duration, terrain, flats)
         reach = f"up to {limit:.3g} {unit}" if limit > 0 else "nothing"
         raise GaitError(f"{err} (with this gait and depth, {terrain.kind} {what} reaches {reach})") from None
+
+
+def _limit_field(terrain: Slope | Stairs) -> str:
+    """The parameter whose largest walkable value an unwalkable terrain's error names."""
+    return "step_height" if isinstance(terrain, Stairs) else "angle"

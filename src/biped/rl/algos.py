@@ -231,7 +231,7 @@ def tag_model(model: BaseAlgorithm, algo: str, env_kwargs: dict[str, Any], backe
     """Attach what :func:`load_policy` needs to rebuild the env: saved in the zip by :func:`save_model`."""
     setattr(model, ALGO_ATTR, algo)
     setattr(model, BACKEND_ATTR, backend)
-    setattr(model, ENV_KWARGS_ATTR, _jsonable(env_kwargs))
+    setattr(model, ENV_KWARGS_ATTR, env_kwargs_to_json(env_kwargs))
 
 
 def save_model(model: BaseAlgorithm, path: str | Path) -> Path:
@@ -244,7 +244,7 @@ def save_model(model: BaseAlgorithm, path: str | Path) -> Path:
     return p
 
 
-def _jsonable(kwargs: dict[str, Any]) -> dict[str, Any]:
+def env_kwargs_to_json(kwargs: dict[str, Any]) -> dict[str, Any]:
     """Env keywords as JSON (tuples as lists, the robot description as its dict)."""
     out: dict[str, Any] = {}
     for k, v in kwargs.items():
@@ -285,16 +285,23 @@ def read_model_info(path: str | Path) -> ModelInfo:
         algo = next((a for a in ("sac", "td3", "ppo") if f".{a}." in module), None)
     if algo is None:
         raise ModelFileError(f"{p}: not a DDPG, TD3, SAC or PPO model")
-    env_kwargs = dict(data.get(ENV_KWARGS_ATTR) or {})
+    return ModelInfo(algo, backend, env_kwargs_from_json(data.get(ENV_KWARGS_ATTR) or {}, str(p)))
+
+
+def env_kwargs_from_json(raw: dict[str, Any], where: str) -> dict[str, Any]:
+    """Env keywords stored as JSON (a model zip's, an ONNX sidecar's) back as the envs take them: the friction range
+    a tuple, the robot and the walking task validated (errors name ``where``). Inverse of
+    :func:`env_kwargs_to_json`."""
+    env_kwargs = dict(raw)
     if "friction_range" in env_kwargs:
         env_kwargs["friction_range"] = tuple(env_kwargs["friction_range"])
     if isinstance(env_kwargs.get("robot"), dict):
-        env_kwargs["robot"] = validate(RobotConfig, env_kwargs["robot"], f"{p}: robot")
+        env_kwargs["robot"] = validate(RobotConfig, env_kwargs["robot"], f"{where}: robot")
     if isinstance(env_kwargs.get("task"), dict):
         from biped.envs.walk_config import WalkTaskConfig
 
-        env_kwargs["task"] = validate(WalkTaskConfig, env_kwargs["task"], f"{p}: task")
-    return ModelInfo(algo, backend, env_kwargs)
+        env_kwargs["task"] = validate(WalkTaskConfig, env_kwargs["task"], f"{where}: task")
+    return env_kwargs
 
 
 def read_model_meta(path: str | Path) -> tuple[Algo, dict[str, Any]]:

@@ -177,11 +177,9 @@ def evaluate(
     env = make_task_env(env_kwargs).unwrapped
     assert isinstance(env, BipedWalkEnv)
     expected = getattr(model, "obs_size", None)  # an ONNX actor: its input size against this env's observation
-    if expected is not None and expected != int(np.prod(env.observation_space.shape or (0,))):
-        raise ConfigError(
-            f"{model_path}: the policy takes {expected} observation entries, its env gives "
-            f"{int(np.prod(env.observation_space.shape or (0,)))}"
-        )
+    given = int(np.prod(env.observation_space.shape or (0,)))
+    if expected is not None and expected != given:
+        raise ConfigError(f"{model_path}: the policy takes {expected} observation entries, its env gives {given}")
     actor: Any = model
     if spline_only:
         if not (isinstance(env, BipedCommandWalkEnv) and env.task.action.mode == "residual"):

@@ -118,11 +118,11 @@ class _RunLog:
 
     @property
     def wall_before(self) -> float:
-        """Training wall time of the run's earlier sessions, s."""
+        """Wall time of the run's earlier sessions (each from its command's start), s."""
         return float(sum(x.get("wall_s", 0.0) for x in self.data["sessions"][:-1]))
 
     def wall_total(self) -> float:
-        """Training wall time of the run so far, this session included, s."""
+        """Wall time of the run so far, this session included, s."""
         return self.wall_before + time.time() - self.t0
 
     def update(self, timesteps: int, status: str | None = None) -> None:
@@ -168,8 +168,8 @@ def _callbacks(cfg: TrainConfig, out: Path, log: _RunLog, stop: Any, progress: b
         StopFlagCallback(stop),
     ]
     if cfg.time_limit_s is not None:
-        limit, before = cfg.time_limit_s, log.wall_before
-        cbs.append(StopFlagCallback(lambda: before + time.time() - log.t0 >= limit))
+        limit = cfg.time_limit_s
+        cbs.append(StopFlagCallback(lambda: log.wall_total() >= limit))
     if progress:
         cbs.append(ProgressBarCallback(cfg.timesteps))
     return cbs

@@ -23,12 +23,12 @@ from typing import Any
 
 import numpy as np
 
+from biped.eval.metrics import G
 from biped.robustness.conditions import Condition
 
 SPLINE = "spline"
 #: An episode must cover this distance for its cost of transport to count, m.
 MIN_DISTANCE_M = 0.5
-G = 9.81
 
 
 @dataclass(frozen=True)
@@ -74,17 +74,13 @@ def _env_and_actor(task: Task) -> tuple[Any, Any]:
     kwargs["episode_duration"] = task.duration
     if cond.terrain is not None:
         kwargs["terrain"] = cond.terrain
-    env = make_task_env(kwargs).unwrapped
+    env: Any = make_task_env(kwargs).unwrapped
     if actor is None:
         actor = ZeroResidual(int(np.prod(env.action_space.shape or (1,))))
     # the push lands mid-walk, at least 3 s before the episode ends (20-s episodes: 3 to 14 s, as Perturbation says)
     lo, hi = cond.perturbation.push_window
-    window = (lo, max(lo + base_dt(env), min(hi, task.duration - 3.0)))
+    window = (lo, max(lo + env.control_dt, min(hi, task.duration - 3.0)))
     return Perturbed(env, replace(cond.perturbation, push_window=window), seed=task.seed + 1000 * task.cell), actor
-
-
-def base_dt(env: Any) -> float:
-    return float(env.unwrapped.control_dt)
 
 
 def run_task(task: Task) -> list[dict[str, Any]]:
