@@ -150,7 +150,9 @@ def _term_keys(cfg: TrainConfig) -> tuple[str, ...]:
     return WALK_TERM_KEYS
 
 
-def _callbacks(cfg: TrainConfig, out: Path, log: _RunLog, stop: Any, progress: bool) -> list[BaseCallback]:
+def _callbacks(
+    cfg: TrainConfig, out: Path, log: _RunLog, stop: Any, progress: bool, extra: list[BaseCallback]
+) -> list[BaseCallback]:
     eval_env = DummyVecEnv([lambda: make_env(cfg.env.env_kwargs())])
     cbs: list[BaseCallback] = [
         EpisodeStatsCallback(out / "episodes.csv", term_keys=_term_keys(cfg)),
@@ -172,10 +174,12 @@ def _callbacks(cfg: TrainConfig, out: Path, log: _RunLog, stop: Any, progress: b
         cbs.append(StopFlagCallback(lambda: log.wall_total() >= limit))
     if progress:
         cbs.append(ProgressBarCallback(cfg.timesteps))
-    return cbs
+    return cbs + extra
 
 
-def _learn(model: BaseAlgorithm, cfg: TrainConfig, out: Path, log: _RunLog, progress: bool) -> Path:
+def _learn(
+    model: BaseAlgorithm, cfg: TrainConfig, out: Path, log: _RunLog, progress: bool, extra: list[BaseCallback]
+) -> Path:
     """Train up to ``cfg.timesteps`` in total; on a stop request or at the end, checkpoint and return it."""
     remaining = cfg.timesteps - model.num_timesteps
     if cfg.time_limit_s is not None and log.wall_before >= cfg.time_limit_s:
@@ -185,7 +189,7 @@ def _learn(model: BaseAlgorithm, cfg: TrainConfig, out: Path, log: _RunLog, prog
             if remaining > 0:
                 model.learn(
                     remaining,
-                    callback=CallbackList(_callbacks(cfg, out, log, stop, progress)),
+                    callback=CallbackList(_callbacks(cfg, out, log, stop, progress, extra)),
                     reset_num_timesteps=False,
                     tb_log_name=cfg.algo.upper(),
                     log_interval=1,  # dump TensorBoard scalars after every episode
@@ -206,10 +210,17 @@ def _learn(model: BaseAlgorithm, cfg: TrainConfig, out: Path, log: _RunLog, prog
     return checkpoint_paths(out / "checkpoints", steps)[0]
 
 
-def train(cfg: TrainConfig, out: str | Path, progress: bool = True, started: float | None = None) -> Path:
+def train(
+    cfg: TrainConfig,
+    out: str | Path,
+    progress: bool = True,
+    started: float | None = None,
+    callbacks: list[BaseCallback] | None = None,
+) -> Path:
     """Start a new run in ``out`` (which must not hold a run already). Returns the last checkpoint's model zip.
     ``started``: when the command began (``time.time()``; default now): the run's wall time, and so
-    ``time_limit_s``, counts from there, start-up (imports, gait planning, JIT) included."""
+    ``time_limit_s``, counts from there, start-up (imports, gait planning, JIT) included. ``callbacks``: more SB3
+    callbacks for the run (a sweep's progress report)."""
     started = time.time() if started is None else started
     out = Path(out)
     if (out / CONFIG_FILE).exists():
@@ -231,12 +242,19 @@ def train(cfg: TrainConfig, out: str | Path, progress: bool = True, started: flo
     out.mkdir(parents=True, exist_ok=True)  # only now: a refused config leaves no half-made run folder
     save_config(cfg, out / CONFIG_FILE)
     log = _RunLog(out, cfg, started)
-    return _learn(model, cfg, out, log, progress)
+    return _learn(model, cfg, out, log, progress, callbacks or [])
 
 
-def resume(out: str | Path, timesteps: int | None = None, progress: bool = True, started: float | None = None) -> Path:
+def resume(
+    out: str | Path,
+    timesteps: int | None = None,
+    progress: bool = True,
+    started: float | None = None,
+    callbacks: list[BaseCallback] | None = None,
+) -> Path:
     """Continue the run in ``out`` from its newest checkpoint (model + replay buffer); the step count continues.
-    ``timesteps`` raises (or lowers) the run's total step budget; ``started`` as in :func:`train`."""
+    ``timesteps`` raises (or lowers) the run's total step budget; ``started`` and ``callbacks`` as in
+    :func:`train`."""
     started = time.time() if started is None else started
     out = Path(out)
     if not (out / CONFIG_FILE).is_file():
@@ -259,7 +277,7 @@ def resume(out: str | Path, timesteps: int | None = None, progress: bool = True,
         model.load_replay_buffer(buf_path)  # type: ignore[attr-defined]
     tag_model(model, cfg.algo, cfg.env.env_kwargs(), cfg.backend)
     log = _RunLog(out, cfg, started)
-    return _learn(model, cfg, out, log, progress)
+    return _learn(model, cfg, out, log, progress, callbacks or [])
 
 
 def _refuse_if_running(out: Path) -> None:

@@ -1,0 +1,158 @@
+"""``biped sweep`` on a local Ray and ``biped sweep-report``: trials, reruns, a killed worker, bad keys."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from biped.errors import ConfigError
+from biped.sweep.report import final_score, mean_curve
+from biped.sweep.spec import make_spec, parse_grid, parse_seeds
+from test_cli_rl import assert_one_line_error, run_cli
+
+TINY = """\
+algo: ddpg
+timesteps: 200
+env: {episode_duration: 1.0}
+hyper: {learning_starts: 50, buffer_size: 1000, net_arch: [16, 16]}
+checkpoint_freq: 100
+eval_freq: 100
+eval_episodes: 1
+"""
+
+
+def biped(*argv: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    """The installed ``biped`` command in its own process (Ray starts and stops with it)."""
+    exe = Path(sys.executable).with_name("biped")
+    return subprocess.run([str(exe), *argv], capture_output=True, text=True, timeout=timeout)
+
+
+def sessions(run: Path) -> int:
+    return len(json.loads((run / "run.json").read_text())["sessions"])
+
+
+def test_seed_lists_and_grids_parse() -> None:
+    assert parse_seeds("0-4") == (0, 1, 2, 3, 4)
+    assert parse_seeds("7,2-3") == (7, 2, 3)
+    for bad in ("4-2", "a", "-1", "1,1"):
+        with pytest.raises(ConfigError, match="--seeds"):
+            parse_seeds(bad)
+    grid = parse_grid(["hyper.net_arch=[64,64],[256,128]", "hyper.learning_rate=1e-3,3e-4"])
+    assert grid == {"hyper.net_arch": [[64, 64], [256, 128]], "hyper.learning_rate": [1e-3, 3e-4]}
+
+
+def test_trials_are_the_grid_times_the_seeds(tmp_path: Path) -> None:
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(TINY)
+    spec, trials = make_spec(cfg, "0-2", ["hyper.tau=0.01"], ["hyper.learning_rate=0.001,0.0003"])
+    assert [t.name for t in trials] == [f"learning_rate={lr}_seed={s}" for lr in ("0.001", "0.0003") for s in range(3)]
+    assert all(t.config.hyper.tau == 0.01 for t in trials)
+    assert [t.config.hyper.learning_rate for t in trials] == [0.001] * 3 + [0.0003] * 3
+    assert [t.config.seed for t in trials] == [0, 1, 2] * 2
+    assert spec.identity["grid"] == {"hyper.learning_rate": [0.001, 0.0003]}
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--set", "hyper.learning_rat=0.1"], "--set hyper.learning_rat: unknown config key (keys of hyper:"),
+        (["--grid", "env.nope=1,2"], "--grid env.nope: unknown config key"),
+        (["--set", "seed=3"], "use --seeds"),
+        (["--set", "hyper.learning_rate=-1"], "hyper.learning_rate = -1: Input should be greater than 0"),
+        (["--grid", "hyper.gamma=0.9,0.9"], "a value is given twice"),
+        (["--seeds", "3-1"], "--seeds"),
+        (["--set", "env.task.alive=1"], "env.task is not set in this config"),
+    ],
+)
+def test_bad_sweeps_are_one_line_and_write_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], needle: str
+) -> None:
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(TINY)
+    out = tmp_path / "sweep"
+    code, _, err = run_cli(["sweep", str(cfg), *argv, "--out", str(out)], capsys)
+    assert_one_line_error(code, err, needle)
+    assert not out.exists()
+
+
+def test_interval_estimates_cover_the_runs() -> None:
+    x = [np.array([0.0, 10.0]), np.array([0.0, 5.0, 12.0])]
+    c = mean_curve(x, [np.array([0.0, 10.0]), np.array([2.0, 2.0, 2.0])], reps=200)
+    assert c.x[0] == 0.0 and c.x[-1] == 10.0  # up to where every run has data
+    np.testing.assert_allclose(c.mean, (c.x + 2.0) / 2)
+    assert np.all(c.low <= c.mean + 1e-9) and np.all(c.high >= c.mean - 1e-9)
+    f = final_score("g", np.array([1.0, 2.0, 3.0, 4.0, 100.0]), np.array([0.0, 0.0, 1.0, 0.0, 0.0]), reps=500)
+    assert f.iqm == pytest.approx(3.0)  # the interquartile mean ignores the outlier (the mean is 22)
+    assert f.mean == pytest.approx(22.0) and f.median == 3.0
+    assert f.iqm_low <= f.iqm <= f.iqm_high and f.fall_mean == pytest.approx(0.2)
+
+
+def _wait_for(cond: Callable[[], bool], timeout: float, what: str) -> None:
+    t0 = time.time()
+    while not cond():
+        if time.time() - t0 > timeout:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.2)
+
+
+def test_a_sweep_survives_a_killed_worker_and_runs_each_trial_once(tmp_path: Path) -> None:
+    """2 seeds x 2 grid points on a local Ray; one worker is killed with SIGKILL mid-trial: that trial is reported
+    failed and the others finish; the rerun resumes it from its checkpoint and trains nothing else; a third run
+    does nothing; the report has both grid points."""
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(
+        TINY.replace("timesteps: 200", "timesteps: 1000").replace("checkpoint_freq: 100", "checkpoint_freq: 200")
+    )
+    out = tmp_path / "sweep"
+    argv = ["sweep", str(cfg), "--seeds", "0-1", "--grid", "hyper.learning_rate=0.001,0.0003", "--out", str(out)]
+    exe = Path(sys.executable).with_name("biped")
+    proc = subprocess.Popen(
+        [str(exe), *argv, "--retries", "0", "--no-progress"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    victim = out / "learning_rate=0.001_seed=1"  # in the first pair of trials (one per core)
+    _wait_for(lambda: (victim / "checkpoints" / "replay_buffer_200.pkl").is_file(), 240, "the first checkpoint")
+    os.kill(json.loads((victim / "run.json").read_text())["sessions"][-1]["pid"], signal.SIGKILL)  # its Ray worker
+    text, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 1, text
+    assert f"failed: {victim.name}:" in text and "3 of 4 trials finished (0 before), 1 failed" in text
+    assert json.loads((out / "sweep.json").read_text())["trials"][victim.name]["state"] == "failed"
+    others = sorted(p for p in out.iterdir() if p.is_dir() and p != victim)
+    assert [p.name for p in others] == [
+        "learning_rate=0.0003_seed=0",
+        "learning_rate=0.0003_seed=1",
+        "learning_rate=0.001_seed=0",
+    ]
+    for run in others:
+        info = json.loads((run / "run.json").read_text())
+        assert info["status"] == "finished" and info["timesteps"] == 1000 and sessions(run) == 1
+        assert (run / "final_model.zip").is_file()
+
+    r = biped(*argv, "--no-progress")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "3 of 4 trials finished already" in r.stdout
+    info = json.loads((victim / "run.json").read_text())
+    assert info["status"] == "finished" and info["timesteps"] == 1000
+    assert len(info["sessions"]) == 2 and info["sessions"][0]["end_timesteps"] >= 200  # resumed, not restarted
+    assert info["sessions"][1]["argv"][1:3] == ["sweep", str(cfg)]  # the command that trained it
+    assert all(sessions(run) == 1 for run in others)  # no finished trial was run again
+    again = biped(*argv)
+    assert again.returncode == 0 and "nothing to do" in again.stdout
+
+    rep = biped("sweep-report", str(out), "--reps", "200")
+    assert rep.returncode == 0, rep.stderr
+    md = (out / "report" / "report.md").read_text()
+    assert "| hyper.learning_rate=0.001 | 2 |" in md and "| hyper.learning_rate=0.0003 | 2 |" in md
+    assert (out / "report" / "sweep.png").stat().st_size > 10_000
+    assert len((out / "report" / "trials.csv").read_text().splitlines()) == 5
