@@ -16,7 +16,17 @@ from typing import NoReturn
 from biped.errors import BipedError
 
 #: Command-group modules, in help order.
-COMMAND_MODULES: tuple[str, ...] = ("model", "walk", "train", "evaluate", "compare", "robustness", "sweep", "export", "ros")
+COMMAND_MODULES: tuple[str, ...] = (
+    "model",
+    "walk",
+    "train",
+    "evaluate",
+    "compare",
+    "robustness",
+    "sweep",
+    "export",
+    "ros",
+)
 
 Handler = Callable[[argparse.Namespace], int | None]
 
