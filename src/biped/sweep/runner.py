@@ -275,7 +275,12 @@ def _drive(
             ready, pending = ray.wait(pending, num_returns=1, timeout=REPORT_EVERY_S)
             for ref in ready:
                 _collect(ray, ref, refs[ref], folder, result, done_frac)
-            frac = ray.get(board.get.remote()) | done_frac
+            try:
+                frac = ray.get(board.get.remote()) | done_frac
+            except ray.exceptions.RayError as err:  # the board lives as long as the cluster: it went away
+                raise SweepError(
+                    f"the Ray cluster stopped ({type(err).__name__}); rerun the same command to resume the trials"
+                ) from None
             running = sum(1 for t in todo if t.name in frac and t.name not in done_frac)
             bar.n = n_done_before + sum(frac.values())
             bar.set_postfix_str(
