@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 import yaml
 
+from biped.control.hybrid import OBS_SCALE
 from biped.control.pid import load_gains
 from biped.envs import WALK_ENV_ID, env_id_for
-from biped.envs.command_walk import OBS_SCALE, BipedCommandWalkEnv, command_levels
+from biped.envs.command_walk import BipedCommandWalkEnv, command_levels
 from biped.envs.perturbations import MotorStrength, Push, PushApplier, draw_pushes
 from biped.envs.walk_config import (
     ACTOR_OBSERVATIONS,

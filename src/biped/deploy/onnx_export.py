@@ -171,7 +171,7 @@ def observation_entries(env_kwargs: dict[str, Any]) -> list[dict[str, Any]]:
         for block, _, unit in OBS_LAYOUT:
             add(block, paper[block], unit)
         return entries
-    from biped.envs.command_walk import OBS_SCALE
+    from biped.control.hybrid import OBS_SCALE
 
     n_act = task.action.size
     items: dict[str, tuple[list[str], str]] = {

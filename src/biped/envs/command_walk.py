@@ -6,13 +6,13 @@ fall test and rendering and changes what a controller is asked for and what it s
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from biped.control.hybrid import SENSOR_BLOCKS, HybridController, Readings
 from biped.control.pid import GainsConfig
 from biped.envs.biped_walk import BipedWalkEnv
 from biped.envs.perturbations import MassScaler, MotorStrength, PushApplier, draw_pushes
@@ -27,8 +27,6 @@ from biped.robot.mjcf import Mount
 from biped.sim.simulator import CONTACT_THRESHOLD_N
 from biped.terrain.spec import Terrain
 
-#: Scale of each observation block (the network sees value × scale): velocities and the command to order one.
-OBS_SCALE: dict[str, float] = {"joint_vel": 0.1, "imu_gyro": 0.25, "imu_accel": 1.0 / 9.81, "command": 2.0}
 #: Last push start before the reference walk's stop, s (a push during the stop tests the stop, not the walk).
 PUSH_MARGIN = 1.0
 
@@ -129,14 +127,14 @@ class BipedCommandWalkEnv(BipedWalkEnv):
             self.gait_for(v)
         self.gait: SampledGait = self.gait_for(self.gait_base.speed)
         self.command = self.gait.speed
+        #: The reference gait, its clock and the action on it (shared with ``biped ros policy``).
+        self.controller = HybridController(
+            self.gait, self.task.action, self.obs_names, self.q_lower, self.q_upper, self.frame_skip
+        )
         #: The pose the pure action is centred on: the spline walk's standing start.
-        self.q_home = self.gait.q[0].copy()
+        self.q_home = self.controller.q_home
         self._k = 0  # physics steps since reset
-        self._rk, self._rf = 0, 0.0  # the reference gait's time, in physics steps: index and fraction
-        self._rate = 1.0  # the reference clock's rate now applied (action.timing)
         self._latency_steps = 0
-        self._offset = np.zeros(names.N_JOINTS)  # joint offsets (residual) or targets (pure) now applied
-        self._prev_action = np.zeros(self.n_actions)
         self._randomization: dict[str, Any] = {}
         self._window_x: list[float | None] = [None, None]  # CoM x at the walking window's start and last seen
         self._window_t = [0.0, 0.0]
@@ -153,79 +151,32 @@ class BipedCommandWalkEnv(BipedWalkEnv):
     @property
     def reference_time(self) -> float:
         """Where the reference gait is now, s (the simulation time unless ``action.timing`` paced it)."""
-        return (self._rk + self._rf) * self.sim.dt
+        return self.controller.reference_time
 
     @property
     def walking_window(self) -> tuple[float, float]:
         """The episode's periodic-walking interval (the reference's), s."""
         return self.gait.t_start, self.gait.t_stop
 
-    def _control_targets(
-        self, old: NDArray[np.float64], new: NDArray[np.float64], rate: float
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The servo references of the next ``frame_skip`` physics steps, ``(frame_skip, 6)`` each: the old action's
-        for the latency steps, then the new one's, on the reference gait (residual, its clock advancing at the old
-        then the new ``rate``; the reference is interpolated between its samples) or alone (pure). Advances the
-        reference clock."""
-        n, d, g = self.frame_skip, self._latency_steps, self.gait
-        offsets = np.empty((n, names.N_JOINTS))
-        offsets[:d], offsets[d:] = old, new
-        if self.task.action.mode == "pure":
-            return offsets, np.zeros((n, names.N_JOINTS))
-        rates = np.full(n, rate)
-        rates[:d] = self._rate
-        # reference time at the start of each physics step; with rate 1 these are exact integers (no interpolation)
-        pos = self._rf + np.concatenate(([0.0], np.cumsum(rates[:-1])))
-        whole = np.floor(pos)
-        frac = (pos - whole)[:, None]
-        last = len(g.q) - 1
-        k0 = np.minimum(self._rk + whole.astype(int), last)
-        k1 = np.minimum(k0 + 1, last)
-        q = g.q[k0] + frac * (g.q[k1] - g.q[k0])
-        qd = rates[:, None] * (g.qd[k0] + frac * (g.qd[k1] - g.qd[k0]))
-        end = self._rf + float(rates.sum())
-        self._rk, self._rf = self._rk + math.floor(end), end - math.floor(end)
-        self._rate = rate
-        return np.minimum(np.maximum(q + offsets, self.q_lower), self.q_upper), qd
-
-    def _action_offset(self, a: NDArray[np.float64]) -> NDArray[np.float64]:
-        if self.task.action.mode == "residual":
-            return a * self.residual_bound
-        return np.minimum(np.maximum(self.q_home + a * self.residual_bound, self.q_lower), self.q_upper)
-
     # ------------------------------------------------------------------ observation
     def _observation(self, rpy: NDArray[np.float64] | None = None) -> NDArray[np.float32]:
+        """The controller's observation of the sensors, with this step's sensor noise (drawn block by block in the
+        observation's order)."""
         sim, rng, noise = self.sim, self.np_random, self.task.randomization.noise
-        parts: list[NDArray[np.float64]] = []
-        imu: dict[str, NDArray[np.float64]] | None = None
+        imu = sim.imu()
+        read = {
+            "joint_pos": sim.joint_pos(),
+            "joint_vel": sim.joint_vel(),
+            "imu_quat": imu["quat"],
+            "imu_gyro": imu["gyro"],
+            "imu_accel": imu["accel"],
+            "foot_touch": (sim.foot_forces() > CONTACT_THRESHOLD_N).astype(float),
+        }
         for name in self.obs_names:
-            if name in ("joint_pos", "joint_vel", "imu_quat", "imu_gyro", "imu_accel"):
-                if name == "joint_pos":
-                    v = sim.joint_pos()
-                elif name == "joint_vel":
-                    v = sim.joint_vel()
-                else:
-                    imu = sim.imu() if imu is None else imu  # one sensor read for the three IMU blocks
-                    v = imu[name.removeprefix("imu_")]
-                sd = getattr(noise, name)
-                if sd > 0:
-                    v = v + rng.normal(0.0, sd, v.shape)
-                if name == "imu_quat":
-                    v = v / max(float(np.linalg.norm(v)), 1e-9)
-            elif name == "foot_touch":
-                v = (sim.foot_forces() > CONTACT_THRESHOLD_N).astype(float)
-            elif name == "prev_action":
-                v = self._prev_action
-            elif name == "command":
-                v = np.array([self.command])
-            elif name == "clock":
-                phi = 2.0 * math.pi * self.gait.phase(self.reference_time)
-                v = np.array([math.sin(phi), math.cos(phi)])
-            else:  # gait_ref
-                v = self.gait.q[min(self._rk, len(self.gait.q) - 1)]
-            parts.append(v * OBS_SCALE.get(name, 1.0))
-        obs = np.concatenate(parts).astype(np.float32)
-        return obs
+            sd = getattr(noise, name, 0.0) if name in SENSOR_BLOCKS else 0.0
+            if sd > 0:
+                read[name] = read[name] + rng.normal(0.0, sd, read[name].shape)
+        return self.controller.observation(Readings(**read))
 
     # ------------------------------------------------------------------ gym API
     def reset(
@@ -268,12 +219,8 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         self.sim.reset(q0, x=self.gait.waist_x0, pitch=self.gait_base.waist_pitch)
         self.servos.reset()
         self._steps, self._k = 0, 0
-        self._prev_action = np.zeros(self.n_actions)
-        self._offset = self._action_offset(np.zeros(names.N_JOINTS))
-        self._rk, self._rf, self._rate = 0, 0.0, 1.0
-        self._q_ref = np.minimum(np.maximum(self.gait.q[0] + self._offset, self.q_lower), self.q_upper)
-        if self.task.action.mode == "pure":
-            self._q_ref = self._offset.copy()
+        self.controller.reset(self.gait, self.command)
+        self._q_ref = self.controller.standing_reference
         self._x0 = float(self.sim.com_pos()[0])
         self._x_last = self._x0
         self._vz_prev = float(self.sim.com_vel()[2])
@@ -290,11 +237,10 @@ class BipedCommandWalkEnv(BipedWalkEnv):
             return self._blown_up()
         a = np.minimum(np.maximum(a, -1.0), 1.0)
         sim, servos, hook, pusher = self.sim, self.servos, self.substep_hook, self.pusher
-        new, old = self._action_offset(a[: names.N_JOINTS]), self._offset
-        rate = 1.0 + self.timing * float(a[names.N_JOINTS]) if self.timing > 0 else 1.0
         x_before, com_before = float(sim.com_pos()[0]), self.gait.com_x[min(self._k, len(self.gait.com_x) - 1)]
         t = sim.time
-        q_refs, qd_refs = self._control_targets(old, new, rate)
+        prev_action = self.controller.prev_action
+        q_refs, qd_refs = self.controller.targets(a, self._latency_steps)
         if hook is None and not pusher.any_during(t, t + self.control_dt) and pusher.force == 0.0:
             servos.track_each(q_refs, qd_refs)
             self._k += self.frame_skip
@@ -307,7 +253,6 @@ class BipedCommandWalkEnv(BipedWalkEnv):
                     hook(sim, q_refs[j])
             pusher.update(sim.time)
         self._q_ref = q_refs[-1]
-        self._offset = new
         rpy = sim.waist_rpy()
         healthy = self.is_healthy(rpy)
         if not healthy and not sim.is_finite():
@@ -326,12 +271,11 @@ class BipedCommandWalkEnv(BipedWalkEnv):
             self._vz_prev,
             rpy,
             a,
-            self._prev_action,
+            prev_action,
             self.control_dt,
             healthy,
         )
         self._vz_prev = float(com_vel[2])
-        self._prev_action = a
         self._track_window(sim.time, x_now)
         reward = walk_total(terms)
         obs = self._observation(rpy)
@@ -369,7 +313,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         info = super()._info(fell, nonfinite, healthy, finite)
         info["command_mps"] = self.command
         info["phase"] = self.gait.phase(self.reference_time)
-        info["clock_rate"] = self._rate
+        info["clock_rate"] = self.controller.rate
         info["randomization"] = self._randomization
         info["walking_speed_mps"] = self.walking_speed()
         return info
