@@ -257,15 +257,10 @@ def _drive(
     board = Board.remote()  # type: ignore[attr-defined]
     task = ray.remote(max_calls=1)(run_trial).options(num_cpus=cpus_per_trial, max_retries=retries)
     refs = {task.remote(t.name, t.config.model_dump(), str(folder.out / t.name), board, sys.argv): t for t in todo}
-    tty = sys.stdout.isatty()  # into a log file: a line every 30 s, not a redraw every 2 s
+    tty = sys.stdout.isatty()
+    interval, last_draw = (REPORT_EVERY_S if tty else 30.0), 0.0  # into a log file: a line every 30 s
     bar = tqdm(
-        total=n_trials,
-        initial=n_done_before,
-        unit="trial",
-        disable=not progress,
-        file=sys.stdout,
-        mininterval=1.0 if tty else 30.0,
-        ascii=not tty,
+        total=n_trials, initial=n_done_before, unit="trial", disable=not progress, file=sys.stdout, ascii=not tty
     )
     bar.set_description("sweep")
     pending = list(refs)
@@ -288,7 +283,9 @@ def _drive(
                 f"waiting {len(pending) - running}",
                 refresh=False,
             )
-            bar.update(0)  # redraws at most every mininterval
+            if time.time() - last_draw >= interval:
+                bar.refresh()
+                last_draw = time.time()
     except KeyboardInterrupt:
         bar.close()
         print(f"stopping {len(pending)} trials (each saves a checkpoint); rerun the same command to resume", flush=True)
