@@ -25,6 +25,7 @@ from biped.ros.bag import (
     LATCHED_TOPICS,
     TOPIC_COM,
     TOPIC_FOOT_CONTACTS,
+    TOPIC_IMU,
     TOPIC_JOINT_REFERENCES,
     TOPIC_JOINT_STATES,
     TOPIC_ROBOT_DESCRIPTION,
@@ -184,6 +185,23 @@ def test_joint_states_and_references_match_run(bag: Path, run: Trajectory) -> No
     flags = np.array([list(m.data) for _, m in msgs[TOPIC_FOOT_CONTACTS]])
     np.testing.assert_array_equal(flags, run.contact[idx].astype(np.uint8))
     assert flags.any() and not flags.all()  # the sway rocks the robot from foot to foot
+
+
+def test_imu_messages_are_the_waist_imu(bag: Path, run: Trajectory) -> None:
+    """/imu carries the recorded waist IMU in the waist frame; standing and swaying, the accelerometer reads about
+    g upwards (an accelerometer measures the reaction to gravity) and the orientation is the waist's."""
+    msgs = read_bag(bag)[TOPIC_IMU]
+    idx = downsample_indices(run.t, 100.0)
+    assert len(msgs) == len(idx)
+    quat = np.array([[m.orientation.w, m.orientation.x, m.orientation.y, m.orientation.z] for _, m in msgs])
+    gyro = np.array([[m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z] for _, m in msgs])
+    acc = np.array([[m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z] for _, m in msgs])
+    np.testing.assert_array_equal(quat, run.imu_quat[idx])
+    np.testing.assert_array_equal(gyro, run.imu_gyro[idx])
+    np.testing.assert_array_equal(acc, run.imu_accel[idx])
+    np.testing.assert_allclose(np.abs(quat), np.abs(run.waist_quat[idx]), atol=1e-9)  # the IMU sits unrotated
+    assert 8.0 < float(np.median(acc[:, 2])) < 11.5
+    assert all(m.header.frame_id == names.WAIST and m.orientation_covariance[0] == -1.0 for _, m in msgs)
 
 
 def test_robot_description_is_the_urdf(bag: Path, robot: RobotConfig) -> None:

@@ -13,6 +13,7 @@ topic                  type                               content
 /com                   geometry_msgs/PointStamped         whole-robot centre of mass, world frame
 /foot_contacts         std_msgs/UInt8MultiArray           [left, right], 1 = touching (normal force > 1 N)
 /<side>_foot/wrench    geometry_msgs/WrenchStamped        net floor wrench on the foot, in the sole frame
+/imu                   sensor_msgs/Imu                    waist IMU (frame ``waist``): orientation, gyro, accelerometer
 =====================  =================================  ==================================================
 
 The foot wrench is the net contact wrench of the floor on the foot: force (N) and torque (N·m) about the
@@ -73,6 +74,7 @@ TOPIC_TF = "/tf"
 TOPIC_TF_STATIC = "/tf_static"
 TOPIC_COM = "/com"
 TOPIC_FOOT_CONTACTS = "/foot_contacts"
+TOPIC_IMU = "/imu"
 
 
 def foot_wrench_topic(side: names.Side) -> str:
@@ -85,6 +87,7 @@ T_TF = "tf2_msgs/msg/TFMessage"
 T_POINT = "geometry_msgs/msg/PointStamped"
 T_CONTACTS = "std_msgs/msg/UInt8MultiArray"
 T_WRENCH = "geometry_msgs/msg/WrenchStamped"
+T_IMU = "sensor_msgs/msg/Imu"
 
 #: Every topic the writer creates, with its message type.
 TOPICS: dict[str, str] = {
@@ -96,6 +99,7 @@ TOPICS: dict[str, str] = {
     TOPIC_COM: T_POINT,
     TOPIC_FOOT_CONTACTS: T_CONTACTS,
     **{foot_wrench_topic(s): T_WRENCH for s in names.SIDES},
+    TOPIC_IMU: T_IMU,
 }
 LATCHED_TOPICS: frozenset[str] = frozenset({TOPIC_ROBOT_DESCRIPTION, TOPIC_TF_STATIC})
 
@@ -242,6 +246,21 @@ class _Messages:
             ),
         )
 
+    def imu(self, ns: int, seq: int, quat_wxyz: NDArray[Any], gyro: NDArray[Any], accel: NDArray[Any]) -> Any:
+        G = self.T
+        w, x, y, z = (float(v) for v in quat_wxyz)
+        unknown = np.full(9, -1.0)
+        unknown[1:] = 0.0  # covariance[0] = -1: not estimated (REP 145)
+        return G[T_IMU](
+            header=self.header(ns, names.WAIST, seq),
+            orientation=G["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w),
+            orientation_covariance=unknown,
+            angular_velocity=G["geometry_msgs/msg/Vector3"](*(float(v) for v in gyro)),
+            angular_velocity_covariance=unknown.copy(),
+            linear_acceleration=G["geometry_msgs/msg/Vector3"](*(float(v) for v in accel)),
+            linear_acceleration_covariance=unknown.copy(),
+        )
+
     def serialize(self, msg: Any, msgtype: str) -> bytes:
         if self.fmt == "ros1":
             return bytes(self.ts.serialize_ros1(msg, msgtype))
@@ -279,6 +298,8 @@ def _bag_messages(
         yield TOPIC_TF, ns, m.tf(ns, dynamic)
         yield TOPIC_COM, ns, m.point(ns, seq, WORLD_FRAME, traj.com[i])
         yield TOPIC_FOOT_CONTACTS, ns, m.contacts(traj.contact[i])
+        if traj.has_imu:
+            yield TOPIC_IMU, ns, m.imu(ns, seq, traj.imu_quat[i], traj.imu_gyro[i], traj.imu_accel[i])
         tree = dynamic + statics
         for k, side in enumerate(names.SIDES):
             sole = names.sole_site(side)

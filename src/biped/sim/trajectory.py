@@ -37,6 +37,11 @@ class Trajectory:
     #: (N, 2, 6) N and N·m, net floor wrench on each (left, right) foot, force then torque about its sole site
     #: (:meth:`Simulator.foot_wrenches`). Left out, it is the normal force along world z with zero torque.
     foot_wrench: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2, 6)))
+    #: Waist IMU, in its frame (axes of the waist): orientation (N, 4) (w, x, y, z), gyro (N, 3) rad/s and
+    #: accelerometer (N, 3) m/s². Empty in a trajectory saved before they were recorded.
+    imu_quat: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4)))
+    imu_gyro: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+    imu_accel: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
 
     def __post_init__(self) -> None:
         if len(self.foot_wrench) == 0 and len(self) > 0:
@@ -44,6 +49,10 @@ class Trajectory:
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
+
+    @property
+    def has_imu(self) -> bool:
+        return len(self) > 0 and len(self.imu_quat) == len(self)
 
     @property
     def dt(self) -> float:
@@ -64,9 +73,14 @@ class Trajectory:
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
         """Read a :meth:`save` file. One written before trajectories recorded ``foot_wrench`` gets the fallback
-        (:func:`normal_force_wrench` of its ``foot_force``: the normal force along world z, zero torque)."""
+        (:func:`normal_force_wrench` of its ``foot_force``: the normal force along world z, zero torque); one written
+        before the IMU was recorded has none."""
         with np.load(path) as z:
-            return cls(**{f.name: z[f.name] for f in fields(cls) if f.name != "foot_wrench" or f.name in z.files})
+            return cls(**{f.name: z[f.name] for f in fields(cls) if f.name not in OPTIONAL or f.name in z.files})
+
+
+#: Fields a trajectory saved by an earlier version may lack.
+OPTIONAL: frozenset[str] = frozenset({"foot_wrench", "imu_quat", "imu_gyro", "imu_accel"})
 
 
 def normal_force_wrench(foot_force: ArrayLike) -> NDArray[np.float64]:
@@ -103,6 +117,10 @@ class TrajectoryRecorder:
         r["contact"].append(forces > CONTACT_THRESHOLD_N)
         r["sole_pos"].append(sim.sole_positions())
         r["foot_wrench"].append(sim.foot_wrenches())
+        imu = sim.imu()
+        r["imu_quat"].append(imu["quat"])
+        r["imu_gyro"].append(imu["gyro"])
+        r["imu_accel"].append(imu["accel"])
 
     def finish(self) -> Trajectory:
         if not self:
