@@ -1,4 +1,5 @@
-"""``biped ros sim | gait | urdf | bag``: the simulation as a ROS 1 node, the gait publisher, the URDF, bags."""
+"""``biped ros sim | gait | policy | gains | urdf | bag``: the simulation as a ROS 1 node, the gait publisher, the
+learned policy as a node, live gains, the URDF, bags."""
 
 from __future__ import annotations
 
@@ -73,6 +74,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     _ros_args(gait)
     gait.set_defaults(handler=_gait)
 
+    pol = rsub.add_parser("policy", help="walk biped_sim with a learned walking policy over ROS (node biped_policy)")
+    pol.add_argument("model", type=Path, metavar="MODEL", help="a walking-task policy: model zip or exported .onnx")
+    pol.add_argument(
+        "--speed", type=bounded_float("--speed", 0.0, 10.0, lo_open=False), default=None, metavar="V",
+        help="commanded speed, m/s (default: configs/gait.yaml's 0.23; at most the policy's fast gait's)",
+    )  # fmt: skip
+    pol.add_argument(
+        "--duration", type=bounded_float("--duration", 0.0, 3600.0), default=10.0, metavar="S",
+        help="length of the walk in simulation time, start and stop included (default 10)",
+    )  # fmt: skip
+    pol.add_argument("--topic", default=None, metavar="TOPIC", help="command topic (default /biped_sim/command)")
+    _ros_args(pol)
+    pol.set_defaults(handler=_policy)
+
     gains = rsub.add_parser("gains", help="show or set the running sim node's PID gains (dynamic_reconfigure)")
     gains.add_argument("set", nargs="*", metavar="NAME=VALUE", help="e.g. hip_kp=45 ankle_kd=6; none: just show")
     gains.add_argument("--node", default="/biped_sim", metavar="NAME", help="node to tune (default /biped_sim)")
@@ -124,6 +139,20 @@ def _gait(args: argparse.Namespace) -> None:
     ref = gait.reference
     sent = run_gait_node(ref, ref.t_end, topic=args.topic or DEFAULT_COMMAND_TOPIC)
     print(f"sent {sent} trajectory windows covering {ref.t_end:.2f} s of gait")
+
+
+def _policy(args: argparse.Namespace) -> None:
+    from biped.ros.policy_loop import PolicyCore
+
+    _check_ros_args(args)
+    if not args.model.is_file():
+        raise BipedError(f"MODEL: {args.model}: no such file")
+    core = PolicyCore(args.model, speed=args.speed, duration=args.duration)
+    _import_ros()
+    from biped.ros.node import DEFAULT_COMMAND_TOPIC, run_policy_node
+
+    run_policy_node(core, topic=args.topic or DEFAULT_COMMAND_TOPIC)
+    print(f"walked {args.duration:g} s of gait: {core.acted} control steps acted, {core.stale} on stale input")
 
 
 def parse_gain_changes(items: list[str]) -> dict[str, float]:

@@ -42,6 +42,25 @@ def command_levels(low: float, high: float, levels: int, default: float) -> tupl
     return tuple(float(v) for v in grid)
 
 
+def reference_gait(
+    robot: RobotConfig, task: WalkTaskConfig, speed: float, duration: float, base: GaitParams | None = None
+) -> SampledGait:
+    """The walking task's reference walk at ``speed`` m/s over ``duration`` s: ``base`` (default
+    ``configs/gait.yaml``) blended towards the task's fast gait (:func:`gait_params_for_speed`), sampled at the
+    physics rate."""
+    f = task.fast_gait
+    params = gait_params_for_speed(
+        load_gait() if base is None else base,
+        speed,
+        f.speed,
+        f.period,
+        f.hip_height,
+        f.double_support_fraction,
+        f.start_duration,
+    )
+    return sampled_gait(robot, params, duration, speed)
+
+
 class BipedCommandWalkEnv(BipedWalkEnv):
     """Walk forward at a commanded speed for ``episode_duration`` s (``task``: :class:`WalkTaskConfig`).
 
@@ -142,11 +161,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
     # ------------------------------------------------------------------ reference
     def gait_for(self, speed: float) -> SampledGait:
         """The reference walk at ``speed`` m/s for one episode (planned once per process and speed)."""
-        f = self.task.fast_gait
-        params = gait_params_for_speed(
-            self.gait_base, speed, f.speed, f.period, f.hip_height, f.double_support_fraction, f.start_duration
-        )
-        return sampled_gait(self.robot, params, self.episode_duration, speed)
+        return reference_gait(self.robot, self.task, speed, self.episode_duration, self.gait_base)
 
     @property
     def reference_time(self) -> float:

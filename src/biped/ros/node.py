@@ -7,13 +7,19 @@ there. A ROS 2 port replaces this file only (``docs/ros.md``).
 Sim node ``biped_sim`` (names relative to the node's namespace, ``~`` = private):
 
 - publishes ``joint_states`` (sensor_msgs/JointState: position, velocity, effort = applied torque),
-  ``joint_references`` (sensor_msgs/JointState: the reference the PID tracks), ``/tf`` (world -> waist; with
-  ``all_tf`` every link too, for use without robot_state_publisher) and ``/clock`` (simulation time), at
-  ``publish_rate_hz`` of simulation time. Every stamp is simulation time.
+  ``joint_references`` (sensor_msgs/JointState: the reference the PID tracks), ``imu`` (sensor_msgs/Imu: the waist
+  IMU in the ``waist`` frame, orientation, gyro, accelerometer), ``foot_contacts`` (std_msgs/UInt8MultiArray:
+  [left, right], 1 = touching), ``/tf`` (world -> waist; with ``all_tf`` every link too, for use without
+  robot_state_publisher) and ``/clock`` (simulation time), at ``publish_rate_hz`` of simulation time. Every stamp
+  is simulation time.
 - subscribes ``~command`` (trajectory_msgs/JointTrajectory), validated like joint_trajectory_controller; a rejected
   command is logged with ``rospy.logerr`` and the robot holds its measured position.
 - serves the PID gains through dynamic_reconfigure (``~set_parameters``; ``rosrun rqt_reconfigure
   rqt_reconfigure``).
+
+Policy node ``biped_policy`` (:func:`run_policy_node`): a walking-task policy (:mod:`biped.ros.policy_loop`) reading
+``joint_states``, ``imu``, ``foot_contacts`` and ``/clock`` and sending one JointTrajectory per control step (50 Hz
+of simulation time) to ``/biped_sim/command``; the standing pose when the joint state is stale.
 """
 
 from __future__ import annotations
@@ -28,24 +34,27 @@ import numpy as np
 import rospy
 from dynamic_reconfigure.server import Server
 from geometry_msgs.msg import Quaternion, Transform, TransformStamped, Vector3
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Header
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Header, MultiArrayDimension, MultiArrayLayout, UInt8MultiArray
 from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from biped.control.pid import GainsConfig
+from biped.robot import names
 from biped.robot.config import RobotConfig
 from biped.robot.names import JOINT_NAMES
 from biped.ros.command import CommandError, JointTrajectoryCommand, TrajectoryPoint
 from biped.ros.frames import FrameTransform, joint_transforms, waist_transform
 from biped.ros.gains_config import PARAM_NAMES, gains_config_type, gains_to_params, params_to_gains
 from biped.ros.gait_stream import GaitFunction, StreamConfig, gait_window
+from biped.ros.policy_loop import ImuSample, JointSample, PolicyCore, describe
 from biped.ros.simloop import SimCore, SimState, run
 
 SIM_NODE = "biped_sim"
 GAIT_NODE = "biped_gait"
+POLICY_NODE = "biped_policy"
 #: Where the gait publisher sends its commands by default: the sim node's private command topic.
 DEFAULT_COMMAND_TOPIC = f"/{SIM_NODE}/command"
 
@@ -95,6 +104,30 @@ def _joint_state(stamp: rospy.Time, pos: ArrayLike, vel: ArrayLike, eff: ArrayLi
     )
 
 
+#: Covariance of a quantity the IMU does not estimate (REP 145: element 0 = -1).
+_UNKNOWN_COVARIANCE = [-1.0] + [0.0] * 8
+
+
+def _imu(stamp: rospy.Time, quat_wxyz: ArrayLike, gyro: ArrayLike, accel: ArrayLike) -> Imu:
+    w, x, y, z = (float(v) for v in np.asarray(quat_wxyz))
+    return Imu(
+        header=Header(stamp=stamp, frame_id=names.WAIST),
+        orientation=Quaternion(x, y, z, w),
+        orientation_covariance=_UNKNOWN_COVARIANCE,
+        angular_velocity=Vector3(*map(float, np.asarray(gyro))),
+        angular_velocity_covariance=_UNKNOWN_COVARIANCE,
+        linear_acceleration=Vector3(*map(float, np.asarray(accel))),
+        linear_acceleration_covariance=_UNKNOWN_COVARIANCE,
+    )
+
+
+def _contacts(flags: ArrayLike) -> UInt8MultiArray:
+    f = np.asarray(flags, dtype=np.uint8)
+    label = ",".join(names.foot_name(s) for s in names.SIDES)
+    dim = MultiArrayDimension(label=label, size=len(f), stride=len(f))
+    return UInt8MultiArray(layout=MultiArrayLayout(dim=[dim], data_offset=0), data=f.tolist())
+
+
 def _tf(stamp: rospy.Time, transforms: Sequence[FrameTransform]) -> TFMessage:
     return TFMessage(
         transforms=[
@@ -118,6 +151,8 @@ class SimNode:
         self.robot, self.core, self.all_tf = robot, core, all_tf
         self.pub_js = rospy.Publisher("joint_states", JointState, queue_size=10)
         self.pub_ref = rospy.Publisher("joint_references", JointState, queue_size=10)
+        self.pub_imu = rospy.Publisher("imu", Imu, queue_size=10)
+        self.pub_contacts = rospy.Publisher("foot_contacts", UInt8MultiArray, queue_size=10)
         self.pub_tf = rospy.Publisher("/tf", TFMessage, queue_size=10)
         self.pub_clock = rospy.Publisher("/clock", Clock, queue_size=10)
         self.reconfigure = Server(gains_config_type(gains), self._on_reconfigure)
@@ -152,6 +187,8 @@ class SimNode:
         self.pub_clock.publish(Clock(clock=stamp))
         self.pub_js.publish(_joint_state(stamp, s.q, s.qd, s.effort))
         self.pub_ref.publish(_joint_state(stamp, s.q_ref, s.qd_ref, []))
+        self.pub_imu.publish(_imu(stamp, s.imu_quat, s.imu_gyro, s.imu_accel))
+        self.pub_contacts.publish(_contacts(s.foot_touch))
         tfs = [waist_transform(s.waist_pos, s.waist_quat)]
         if self.all_tf:
             tfs += joint_transforms(self.robot, s.q)
@@ -252,6 +289,97 @@ def run_gait_node(
         sent += 1
         next_send = t + cfg.period
     return sent
+
+
+# ---------------------------------------------------------------------------------------------- policy node
+class _Sensors:
+    """The newest joint state, IMU and foot contacts (joint arrays reordered to ``JOINT_NAMES``)."""
+
+    def __init__(self) -> None:
+        self.joints: JointSample | None = None
+        self.imu: ImuSample | None = None
+        self.touch: NDArray[np.float64] | None = None
+        self.cv = threading.Condition()
+
+    def on_joints(self, msg: JointState) -> None:
+        try:
+            order = [list(msg.name).index(n) for n in JOINT_NAMES]
+        except ValueError:
+            rospy.logerr_throttle(5.0, f"joint_states without every joint of {JOINT_NAMES}: ignored")
+            return
+        pos, vel = np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float)
+        if len(vel) != len(pos):
+            rospy.logerr_throttle(5.0, "joint_states without velocities: ignored")
+            return
+        with self.cv:
+            self.joints = JointSample(msg.header.stamp.to_sec(), pos[order], vel[order])
+            self.cv.notify_all()
+
+    def on_imu(self, msg: Imu) -> None:
+        o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+        with self.cv:
+            self.imu = ImuSample(
+                msg.header.stamp.to_sec(), np.array([o.w, o.x, o.y, o.z]), np.array([w.x, w.y, w.z]),
+                np.array([a.x, a.y, a.z]),
+            )  # fmt: skip
+
+    def on_touch(self, msg: UInt8MultiArray) -> None:
+        data = msg.data  # rospy gives uint8[] as bytes
+        flags = np.frombuffer(data, dtype=np.uint8) if isinstance(data, bytes | bytearray) else np.asarray(data)
+        with self.cv:
+            self.touch = flags.astype(float)
+
+    def wait_joints(self, stamp: float, timeout: float) -> tuple[JointSample | None, ImuSample | None, Any]:
+        """The newest samples once a joint state stamped ``stamp`` or later is in (or after ``timeout`` s)."""
+        with self.cv:
+            self.cv.wait_for(lambda: self.joints is not None and self.joints.stamp >= stamp - 1e-9, timeout=timeout)
+            return self.joints, self.imu, self.touch
+
+
+def run_policy_node(
+    core: PolicyCore, *, topic: str = DEFAULT_COMMAND_TOPIC, namespace: str = "", wait_timeout: float = 30.0
+) -> PolicyCore:
+    """Walk the simulated (or real) robot with ``core``'s policy over ROS until its walk ends or shutdown.
+
+    Reads ``joint_states``, ``imu`` and ``foot_contacts`` (as ``biped ros sim`` publishes them, under
+    ``namespace``) and ``/clock``; every control step of simulation time it sends the next step's references to
+    ``topic`` as a JointTrajectory. The newest joint state is awaited for at most one control step of wall time; older
+    than :data:`STALE_AFTER_S`, the standing pose is sent instead.
+    """
+    rospy.init_node(POLICY_NODE)
+    pub = rospy.Publisher(topic, JointTrajectory, queue_size=10)
+    sensors, clock = _Sensors(), _SimClock()
+    ns = namespace.rstrip("/")
+    rospy.Subscriber("/clock", Clock, clock.on_clock, queue_size=10)
+    rospy.Subscriber(f"{ns}/joint_states", JointState, sensors.on_joints, queue_size=10)
+    rospy.Subscriber(f"{ns}/imu", Imu, sensors.on_imu, queue_size=10)
+    rospy.Subscriber(f"{ns}/foot_contacts", UInt8MultiArray, sensors.on_touch, queue_size=10)
+    start = clock.wait_until(-np.inf, wait_timeout)
+    if start is None:
+        raise CommandError(f"no /clock within {wait_timeout:g} s: is `biped ros sim` running?")
+    deadline = time.monotonic() + wait_timeout
+    while pub.get_num_connections() == 0 and not rospy.is_shutdown():
+        if time.monotonic() > deadline:
+            raise CommandError(f"nobody subscribes to {topic} within {wait_timeout:g} s")
+        time.sleep(0.01)
+    pub.publish(msg_from_command(core.start(start)))
+    info = ", ".join(f"{k} {v}" for k, v in describe(core).items())
+    rospy.loginfo(f"policy takes over at simulation time {core.t_policy:.2f} s ({info}); commands on {topic}")
+    tick = float(core.t_policy or start)
+    while not rospy.is_shutdown() and not core.done(tick):
+        t = clock.wait_until(tick, timeout=1.0)
+        if t is None:
+            continue
+        joints, imu, touch = sensors.wait_joints(tick, timeout=core.control_dt)
+        cmd = core.step(t, joints, imu, touch)
+        if cmd is not None:
+            pub.publish(msg_from_command(cmd))
+        tick += core.control_dt
+        if t >= tick:  # fell behind by a whole step (slow CPU): skip to the next one instead of bursting
+            tick = t + core.control_dt
+    pub.publish(msg_from_command(core.start(tick)))  # the walk is over: stand
+    rospy.loginfo(f"walk done: {core.acted} control steps acted, {core.stale} on stale input")
+    return core
 
 
 # ---------------------------------------------------------------------------------------------- live tuning

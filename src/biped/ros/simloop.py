@@ -46,6 +46,10 @@ class SimState:
     qd_ref: NDArray[np.float64]
     waist_pos: NDArray[np.float64]
     waist_quat: NDArray[np.float64]  # (w, x, y, z)
+    imu_quat: NDArray[np.float64]  # waist IMU orientation (w, x, y, z), in the waist's axes
+    imu_gyro: NDArray[np.float64]  # rad/s
+    imu_accel: NDArray[np.float64]  # m/s² (gravity's reaction included)
+    foot_touch: NDArray[np.bool_]  # (left, right) touching the ground
 
 
 class SimCore:
@@ -126,6 +130,7 @@ class SimCore:
             q_ref, qd_ref = self.reference.sample(sim.time)  # the target at this instant, paired with q
             if self._recorder is not None:
                 self._recorder.record(sim, q_ref, qd_ref)
+            imu = sim.imu()
             return SimState(
                 sim.time,
                 sim.joint_pos(),
@@ -135,6 +140,10 @@ class SimCore:
                 qd_ref.copy(),
                 sim.waist_pos(),
                 sim.waist_quat(),
+                imu["quat"],
+                imu["gyro"],
+                imu["accel"],
+                sim.foot_contacts().copy(),
             )
 
     def trajectory(self) -> Trajectory | None:
