@@ -17,17 +17,9 @@ import pytest
 from biped.errors import ConfigError
 from biped.sweep.report import final_score, mean_curve
 from biped.sweep.spec import make_spec, parse_grid, parse_seeds
-from test_cli_rl import assert_one_line_error, run_cli
+from test_cli_rl import TINY_YAML, assert_one_line_error, run_cli
 
-TINY = """\
-algo: ddpg
-timesteps: 200
-env: {episode_duration: 1.0}
-hyper: {learning_starts: 50, buffer_size: 1000, net_arch: [16, 16]}
-checkpoint_freq: 100
-eval_freq: 100
-eval_episodes: 1
-"""
+TINY = TINY_YAML.replace("[32, 32]", "[16, 16]")
 
 
 def biped(*argv: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:

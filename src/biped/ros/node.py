@@ -250,6 +250,19 @@ class _SimClock:
             return self.t if self.t is not None and self.t >= t else None
 
 
+def _wait_for_sim(clock: _SimClock, pub: rospy.Publisher, topic: str, timeout: float) -> float:
+    """The simulation time once ``/clock`` ticks and someone subscribes to ``topic`` (or a :class:`CommandError`)."""
+    start = clock.wait_until(-np.inf, timeout)
+    if start is None:
+        raise CommandError(f"no /clock within {timeout:g} s: is `biped ros sim` running?")
+    deadline = time.monotonic() + timeout
+    while pub.get_num_connections() == 0 and not rospy.is_shutdown():
+        if time.monotonic() > deadline:
+            raise CommandError(f"nobody subscribes to {topic} within {timeout:g} s")
+        time.sleep(0.01)
+    return start
+
+
 def run_gait_node(
     reference: GaitFunction,
     t_end: float,
@@ -268,14 +281,7 @@ def run_gait_node(
     pub = rospy.Publisher(topic, JointTrajectory, queue_size=10)
     clock = _SimClock()
     rospy.Subscriber("/clock", Clock, clock.on_clock, queue_size=10)
-    start = clock.wait_until(-np.inf, wait_timeout)
-    if start is None:
-        raise CommandError(f"no /clock within {wait_timeout:g} s: is `biped ros sim` running?")
-    deadline = time.monotonic() + wait_timeout
-    while pub.get_num_connections() == 0 and not rospy.is_shutdown():
-        if time.monotonic() > deadline:
-            raise CommandError(f"nobody subscribes to {topic} within {wait_timeout:g} s")
-        time.sleep(0.01)
+    start = _wait_for_sim(clock, pub, topic, wait_timeout)
     gait_t0 = start + cfg.transition
     rospy.loginfo(f"streaming the gait to {topic}: gait time 0 at simulation time {gait_t0:.2f} s, {t_end:.2f} s long")
     sent, next_send = 0, start
@@ -354,14 +360,7 @@ def run_policy_node(
     rospy.Subscriber(f"{ns}/joint_states", JointState, sensors.on_joints, queue_size=10)
     rospy.Subscriber(f"{ns}/imu", Imu, sensors.on_imu, queue_size=10)
     rospy.Subscriber(f"{ns}/foot_contacts", UInt8MultiArray, sensors.on_touch, queue_size=10)
-    start = clock.wait_until(-np.inf, wait_timeout)
-    if start is None:
-        raise CommandError(f"no /clock within {wait_timeout:g} s: is `biped ros sim` running?")
-    deadline = time.monotonic() + wait_timeout
-    while pub.get_num_connections() == 0 and not rospy.is_shutdown():
-        if time.monotonic() > deadline:
-            raise CommandError(f"nobody subscribes to {topic} within {wait_timeout:g} s")
-        time.sleep(0.01)
+    start = _wait_for_sim(clock, pub, topic, wait_timeout)
     pub.publish(msg_from_command(core.start(start)))
     info = ", ".join(f"{k} {v}" for k, v in describe(core).items())
     rospy.loginfo(f"policy takes over at simulation time {core.t_policy:.2f} s ({info}); commands on {topic}")
