@@ -228,7 +228,7 @@ def _plot(groups: list[GroupReport], path: Path, title: str) -> Path:
             [f.iqm], [i], xerr=[[f.iqm - f.iqm_low], [f.iqm_high - f.iqm]], fmt="o", color=color, capsize=4
         )
         finals = [t.eval_return[-1] for t in g.runs]
-        ax[1, 1].plot(finals, [i + 0.15] * len(finals), "x", color=color, alpha=0.6, ms=5)
+        ax[1, 1].plot(finals, [i + 0.12] * len(finals), "x", color=color, alpha=0.6, ms=5)
     ax[0, 0].set(xlabel="env steps (thousands)", ylabel="evaluation return", title="return vs steps (mean, 95 % CI)")
     ax[0, 1].set(xlabel="training wall time, min", ylabel="evaluation return", title="return vs wall time")
     ax[1, 0].set(xlabel="env steps (thousands)", ylabel="evaluation fall share", ylim=(-0.02, 1.02))
@@ -238,6 +238,7 @@ def _plot(groups: list[GroupReport], path: Path, title: str) -> Path:
         yticks=range(len(groups)),
         yticklabels=[g.group for g in groups],
     )
+    ax[1, 1].set_ylim(-0.5, len(groups) - 0.5)
     ax[0, 0].legend(fontsize=8)
     for a in ax.flat:
         a.grid(alpha=0.3)
