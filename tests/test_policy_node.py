@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from biped.envs.command_walk import BipedCommandWalkEnv
-from biped.envs.walk_config import WalkTaskConfig, evaluation_task
+from biped.envs.walk_config import evaluation_task
 from biped.paths import MODELS_DIR
 from biped.rl.algos import read_model_info
 from biped.ros.policy_loop import STALE_AFTER_S, ImuSample, JointSample, PolicyCore, PolicyNodeError
@@ -32,8 +32,7 @@ def sensors(env: BipedCommandWalkEnv, t: float) -> tuple[JointSample, ImuSample,
 def core_and_env() -> tuple[PolicyCore, BipedCommandWalkEnv]:
     core = PolicyCore(WALK, duration=20.0)
     kw: dict[str, Any] = dict(read_model_info(WALK).env_kwargs)
-    task = kw["task"] if isinstance(kw["task"], WalkTaskConfig) else WalkTaskConfig.model_validate(kw["task"])
-    kw["task"] = evaluation_task(task, speed=core.speed)
+    kw["task"] = evaluation_task(kw["task"], speed=core.speed)
     env = BipedCommandWalkEnv(**kw)
     return core, env
 

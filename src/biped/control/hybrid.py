@@ -26,6 +26,11 @@ OBS_SCALE: dict[str, float] = {"joint_vel": 0.1, "imu_gyro": 0.25, "imu_accel": 
 SENSOR_BLOCKS: tuple[str, ...] = ("joint_pos", "joint_vel", "imu_quat", "imu_gyro", "imu_accel", "foot_touch")
 
 
+def joint_bounds(action: ActionConfig) -> NDArray[np.float64]:
+    """The action's bound per joint in ``JOINT_NAMES`` order, rad at ``|a| = 1`` (``action.bound``: per kind)."""
+    return np.tile(np.asarray(action.bound, dtype=float), 2)
+
+
 @dataclass(frozen=True)
 class Readings:
     """One sample of the robot's sensors, joint arrays in ``JOINT_NAMES`` order."""
@@ -59,7 +64,7 @@ class HybridController:
         self.observation_names = tuple(observation)
         self.q_lower, self.q_upper = q_lower, q_upper
         self.frame_skip = frame_skip
-        self.bound = np.tile(np.asarray(action.bound, dtype=float), 2)
+        self.bound = joint_bounds(action)
         self.n_actions = action.size
         #: The pose the pure action is centred on (default: the gait's standing start).
         self.q_home = (gait.q[0] if q_home is None else q_home).copy()

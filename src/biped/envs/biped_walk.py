@@ -63,6 +63,11 @@ def position_targets(
     return q0 + a * np.where(a >= 0, hi - q0, q0 - lo)
 
 
+def control_frame_skip(dt: float) -> int:
+    """Physics steps of ``dt`` s per control step of :data:`CONTROL_DT` (at least one)."""
+    return max(1, round(CONTROL_DT / dt))
+
+
 class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     """Walk forward on flat ground with the 6-DoF biped (paper §IV-B, eq. 4, Table III).
 
@@ -186,7 +191,7 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         #: The ground (``KIND:PARAMS`` or a :class:`~biped.terrain.Terrain`; None: the paper's flat floor).
         self.terrain = parse_terrain(terrain, "terrain")
         self.sim = Simulator(self.robot, mount, terrain=self.terrain)
-        self.frame_skip = max(1, round(CONTROL_DT / self.sim.dt)) if frame_skip is None else int(frame_skip)
+        self.frame_skip = control_frame_skip(self.sim.dt) if frame_skip is None else int(frame_skip)
         self.control_dt = self.sim.dt * self.frame_skip
         self.max_steps = round(episode_duration / self.control_dt)
         if self.max_steps < 1:

@@ -12,7 +12,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from biped.control.hybrid import SENSOR_BLOCKS, HybridController, Readings
+from biped.control.hybrid import SENSOR_BLOCKS, HybridController, Readings, joint_bounds
 from biped.control.pid import GainsConfig
 from biped.envs.biped_walk import BipedWalkEnv
 from biped.envs.perturbations import MassScaler, MotorStrength, PushApplier, draw_pushes
@@ -125,20 +125,18 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         self.gait_base = load_gait() if gait is None else gait if isinstance(gait, GaitParams) else GaitParams(**gait)
         c = self.task.command
         self.speeds = command_levels(c.low, c.high, c.levels, self.gait_base.speed)
-        bound = np.tile(np.asarray(self.task.action.bound, dtype=float), 2)
+        bound = joint_bounds(self.task.action)
         span = self.q_upper - self.q_lower
         if np.any(bound > span):
             j = int(np.argmax(bound > span))
             raise ValueError(
                 f"action.bound of {names.JOINT_NAMES[j]} = {bound[j]} rad exceeds its joint range {span[j]:.3f} rad"
             )
-        self.residual_bound = bound
         self.masses = MassScaler(self.sim.model, self.sim.data)
         self.motors = MotorStrength(self.sim.model)
         self.pusher = PushApplier(self.sim)
         self.obs_names = self.task.observation
         self.n_actions = self.task.action.size
-        self.timing = self.task.action.timing
         self.action_space = spaces.Box(-1.0, 1.0, (self.n_actions,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.task.observation_size(),), np.float32)
 
@@ -162,6 +160,11 @@ class BipedCommandWalkEnv(BipedWalkEnv):
     def gait_for(self, speed: float) -> SampledGait:
         """The reference walk at ``speed`` m/s for one episode (planned once per process and speed)."""
         return reference_gait(self.robot, self.task, speed, self.episode_duration, self.gait_base)
+
+    @property
+    def residual_bound(self) -> NDArray[np.float64]:
+        """The action's bound per joint, rad at ``|a| = 1``."""
+        return self.controller.bound
 
     @property
     def reference_time(self) -> float:

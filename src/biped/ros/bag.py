@@ -51,6 +51,7 @@ from biped.robot import names
 from biped.robot.config import RobotConfig
 from biped.robot.urdf import to_urdf
 from biped.ros.frames import (
+    UNKNOWN_COVARIANCE,
     WORLD_FRAME,
     FrameTransform,
     compose,
@@ -58,6 +59,7 @@ from biped.ros.frames import (
     static_transforms,
     waist_transform,
     wrench_in_frame,
+    wxyz_to_xyzw,
 )
 from biped.sim.trajectory import Trajectory
 
@@ -248,9 +250,8 @@ class _Messages:
 
     def imu(self, ns: int, seq: int, quat_wxyz: NDArray[Any], gyro: NDArray[Any], accel: NDArray[Any]) -> Any:
         G = self.T
-        w, x, y, z = (float(v) for v in quat_wxyz)
-        unknown = np.full(9, -1.0)
-        unknown[1:] = 0.0  # covariance[0] = -1: not estimated (REP 145)
+        x, y, z, w = (float(v) for v in wxyz_to_xyzw(quat_wxyz))
+        unknown = np.array(UNKNOWN_COVARIANCE)
         return G[T_IMU](
             header=self.header(ns, names.WAIST, seq),
             orientation=G["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w),

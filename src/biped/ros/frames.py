@@ -51,6 +51,10 @@ def quat_to_matrix(q_xyzw: ArrayLike) -> NDArray[np.float64]:
     )
 
 
+#: Covariance of a quantity a sensor message does not estimate (REP 145: element 0 = -1, the rest 0).
+UNKNOWN_COVARIANCE: tuple[float, ...] = (-1.0, *([0.0] * 8))
+
+
 def wxyz_to_xyzw(q_wxyz: ArrayLike) -> NDArray[np.float64]:
     """MuJoCo quaternion order ``(w, x, y, z)`` to ROS order ``(x, y, z, w)``; works on ``(..., 4)`` arrays."""
     q = np.asarray(q_wxyz, dtype=float)

@@ -46,7 +46,7 @@ from biped.robot import names
 from biped.robot.config import RobotConfig
 from biped.robot.names import JOINT_NAMES
 from biped.ros.command import CommandError, JointTrajectoryCommand, TrajectoryPoint
-from biped.ros.frames import FrameTransform, joint_transforms, waist_transform
+from biped.ros.frames import UNKNOWN_COVARIANCE, FrameTransform, joint_transforms, waist_transform, wxyz_to_xyzw
 from biped.ros.gains_config import PARAM_NAMES, gains_config_type, gains_to_params, params_to_gains
 from biped.ros.gait_stream import GaitFunction, StreamConfig, gait_window
 from biped.ros.policy_loop import ImuSample, JointSample, PolicyCore, describe
@@ -104,20 +104,16 @@ def _joint_state(stamp: rospy.Time, pos: ArrayLike, vel: ArrayLike, eff: ArrayLi
     )
 
 
-#: Covariance of a quantity the IMU does not estimate (REP 145: element 0 = -1).
-_UNKNOWN_COVARIANCE = [-1.0] + [0.0] * 8
-
-
 def _imu(stamp: rospy.Time, quat_wxyz: ArrayLike, gyro: ArrayLike, accel: ArrayLike) -> Imu:
-    w, x, y, z = (float(v) for v in np.asarray(quat_wxyz))
+    unknown = list(UNKNOWN_COVARIANCE)
     return Imu(
         header=Header(stamp=stamp, frame_id=names.WAIST),
-        orientation=Quaternion(x, y, z, w),
-        orientation_covariance=_UNKNOWN_COVARIANCE,
+        orientation=Quaternion(*map(float, wxyz_to_xyzw(quat_wxyz))),
+        orientation_covariance=unknown,
         angular_velocity=Vector3(*map(float, np.asarray(gyro))),
-        angular_velocity_covariance=_UNKNOWN_COVARIANCE,
+        angular_velocity_covariance=unknown,
         linear_acceleration=Vector3(*map(float, np.asarray(accel))),
-        linear_acceleration_covariance=_UNKNOWN_COVARIANCE,
+        linear_acceleration_covariance=unknown,
     )
 
 
@@ -362,9 +358,10 @@ def run_policy_node(
     rospy.Subscriber(f"{ns}/foot_contacts", UInt8MultiArray, sensors.on_touch, queue_size=10)
     start = _wait_for_sim(clock, pub, topic, wait_timeout)
     pub.publish(msg_from_command(core.start(start)))
+    assert core.t_policy is not None  # set by start
+    tick = core.t_policy
     info = ", ".join(f"{k} {v}" for k, v in describe(core).items())
-    rospy.loginfo(f"policy takes over at simulation time {core.t_policy:.2f} s ({info}); commands on {topic}")
-    tick = float(core.t_policy or start)
+    rospy.loginfo(f"policy takes over at simulation time {tick:.2f} s ({info}); commands on {topic}")
     while not rospy.is_shutdown() and not core.done(tick):
         t = clock.wait_until(tick, timeout=1.0)
         if t is None:
@@ -376,7 +373,7 @@ def run_policy_node(
         tick += core.control_dt
         if t >= tick:  # fell behind by a whole step (slow CPU): skip to the next one instead of bursting
             tick = t + core.control_dt
-    pub.publish(msg_from_command(core.start(tick)))  # the walk is over: stand
+    pub.publish(msg_from_command(core.stand(core.transition)))  # the walk is over: stand
     rospy.loginfo(f"walk done: {core.acted} control steps acted, {core.stale} on stale input")
     return core
 

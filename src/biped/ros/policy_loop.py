@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped.control.hybrid import HybridController, Readings
-from biped.envs.biped_walk import CONTROL_DT
+from biped.envs.biped_walk import control_frame_skip
 from biped.envs.walk_config import WalkTaskConfig
 from biped.errors import BipedError
 from biped.gait.params import load_gait
@@ -80,17 +80,14 @@ class PolicyCore:
                 "CoM quantities that no robot sensor gives; `biped ros policy` runs walking-task policies "
                 "(configs/walk.yaml)"
             )
-        self.task = task if isinstance(task, WalkTaskConfig) else WalkTaskConfig.model_validate(task)
-        robot = kwargs.get("robot")
-        self.robot: RobotConfig = (
-            load_robot() if robot is None else robot if isinstance(robot, RobotConfig) else RobotConfig(**robot)
-        )
+        self.task: WalkTaskConfig = task  # load_actor validated the task and the robot
+        self.robot: RobotConfig = kwargs.get("robot") or load_robot()
         top = self.task.fast_gait.speed
         self.speed = load_gait().speed if speed is None else float(speed)  # default: configs/gait.yaml's 0.23 m/s
         if not (np.isfinite(self.speed) and 0.0 <= self.speed <= top):
             raise PolicyNodeError(f"--speed must be in [0, {top:g}] m/s for this policy (got {self.speed:g})")
         self.dt = self.robot.simulation.timestep
-        self.frame_skip = max(1, round(CONTROL_DT / self.dt))
+        self.frame_skip = control_frame_skip(self.dt)
         self.control_dt = self.frame_skip * self.dt
         gait = reference_gait(self.robot, self.task, self.speed, duration)
         q_lower, q_upper = self.robot.joint_lower, self.robot.joint_upper
@@ -110,7 +107,7 @@ class PolicyCore:
     def start(self, now: float) -> JointTrajectoryCommand:
         """The first command: to the standing pose over ``transition`` s; the policy starts after ``settle`` s more."""
         self.t_policy = now + self.transition + self.settle
-        return self._pose(self.standing_pose, self.transition, now)
+        return self.stand(self.transition)
 
     def done(self, now: float) -> bool:
         """The walk (``duration`` s of gait) is over, or stale input held it up for :data:`GIVE_UP_S` in all."""
@@ -128,7 +125,7 @@ class PolicyCore:
             return None
         if joints is None or imu is None or touch is None or now - joints.stamp > STALE_AFTER_S:
             self.stale += 1
-            return self._pose(self.standing_pose, self.control_dt, now)
+            return self.stand(self.control_dt)
         obs = self.controller.observation(
             Readings(
                 joint_pos=joints.q,
@@ -145,8 +142,9 @@ class PolicyCore:
         points = [TrajectoryPoint(list(q_refs[k]), (k + 1) * self.dt, list(qd_refs[k])) for k in range(self.frame_skip)]
         return JointTrajectoryCommand(JOINT_NAMES, points, stamp=0.0)  # 0: from its arrival (a late one waits)
 
-    def _pose(self, q: NDArray[np.float64], after: float, now: float) -> JointTrajectoryCommand:
-        point = TrajectoryPoint(list(q), after, [0.0] * N_JOINTS)
+    def stand(self, after: float) -> JointTrajectoryCommand:
+        """To the standing pose in ``after`` s, from the command's arrival."""
+        point = TrajectoryPoint(list(self.standing_pose), after, [0.0] * N_JOINTS)
         return JointTrajectoryCommand(JOINT_NAMES, [point], stamp=0.0)
 
 

@@ -6,6 +6,7 @@ Everything here is checked before Ray starts or anything is written, so a bad ke
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import itertools
 import json
@@ -175,7 +176,7 @@ class SweepSpec:
         short = _short_names(list(self.grid))
         out = []
         for point in self.points():
-            data = json.loads(json.dumps(base))
+            data = copy.deepcopy(base)
             for key, value in point.items():
                 _set_key(data, key, value, "--grid")
             label = "_".join(f"{short[k]}={_value_name(v)}" for k, v in point.items())
