@@ -276,7 +276,7 @@ def _drive(
                 raise SweepError(
                     f"the Ray cluster stopped ({type(err).__name__}); rerun the same command to resume the trials"
                 ) from None
-            running = sum(1 for t in todo if t.name in frac and t.name not in done_frac)
+            running = sum(1 for ref in pending if refs[ref].name in frac)  # started: it has reported
             bar.n = n_done_before + sum(frac.values())
             bar.set_postfix_str(
                 f"done {len(result.finished)}, running {running}, failed {len(result.failed)}, "
@@ -291,7 +291,7 @@ def _drive(
         print(f"stopping {len(pending)} trials (each saves a checkpoint); rerun the same command to resume", flush=True)
         for ref in pending:
             ray.cancel(ref)
-        ready, _ = ray.wait(pending, num_returns=len(pending), timeout=STOP_GRACE_S)
+        ray.wait(pending, num_returns=len(pending), timeout=STOP_GRACE_S)  # each trial checkpoints, then returns
         for ref in pending:
             t = refs[ref]
             result.interrupted.append(t.name)
@@ -304,11 +304,11 @@ def _drive(
 def _collect(
     ray: Any, ref: Any, trial: Trial, folder: SweepFolder, result: SweepResult, done_frac: dict[str, float]
 ) -> None:
-    done_frac[trial.name] = 1.0
     try:
         summary = ray.get(ref)
     except Exception as err:  # a trial's failure is reported and does not stop the others
         msg = _one_line(err)
+        done_frac[trial.name] = 1.0  # nothing more to do for it in this command
         result.failed[trial.name] = msg
         folder.record(trial, "failed", msg)
         print(f"trial {trial.name} failed: {msg}", flush=True)
@@ -317,8 +317,9 @@ def _collect(
     else:
         state = "finished" if summary["status"] == "finished" else summary["status"]
         if state == "finished":
+            done_frac[trial.name] = 1.0
             result.finished.append(trial.name)
-        else:
+        else:  # stopped early (Ctrl-C, a signal): the bar keeps the share it reached
             result.interrupted.append(trial.name)
         folder.record(trial, state)
     folder.write()
