@@ -148,3 +148,30 @@ def test_a_sweep_survives_a_killed_worker_and_runs_each_trial_once(tmp_path: Pat
     assert "| hyper.learning_rate=0.001 | 2 |" in md and "| hyper.learning_rate=0.0003 | 2 |" in md
     assert (out / "report" / "sweep.png").stat().st_size > 10_000
     assert len((out / "report" / "trials.csv").read_text().splitlines()) == 5
+
+
+def test_sigterm_to_a_sweep_checkpoints_every_running_trial(tmp_path: Path) -> None:
+    """``kill PID`` of the sweep command (how a background sweep is stopped: it ignores SIGINT) takes the Ctrl-C
+    path: each running trial saves a checkpoint where it stopped and is recorded interrupted, for a rerun to resume."""
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(TINY.replace("timesteps: 200", "timesteps: 1000000"))
+    out = tmp_path / "sweep"
+    exe = Path(sys.executable).with_name("biped")
+    proc = subprocess.Popen(
+        [str(exe), "sweep", str(cfg), "--seeds", "0-1", "--out", str(out), "--no-progress"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    runs = [out / "seed=0", out / "seed=1"]
+    _wait_for(lambda: all((r / "checkpoints" / "replay_buffer_100.pkl").is_file() for r in runs), 240, "checkpoints")
+    proc.send_signal(signal.SIGTERM)
+    text, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, text
+    assert "stopping 2 trials (each saves a checkpoint)" in text
+    states = json.loads((out / "sweep.json").read_text())["trials"]
+    assert {name: t["state"] for name, t in states.items()} == {"seed=0": "interrupted", "seed=1": "interrupted"}
+    for run in runs:
+        info = json.loads((run / "run.json").read_text())
+        assert info["status"] == "interrupted" and 100 <= info["timesteps"] < 1_000_000
+        assert (run / "checkpoints" / f"replay_buffer_{info['timesteps']}.pkl").is_file()  # saved at the stop

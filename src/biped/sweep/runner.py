@@ -8,7 +8,9 @@ Sweep folder layout (``--out DIR``)::
 
 The state of a trial is read from its run folder, so rerunning the command after a crash, a Ctrl-C or a killed
 worker skips finished trials and resumes the others from their newest checkpoint (a trial killed before its first
-checkpoint starts again). Ray also retries a trial whose worker process died (``retries``), which resumes it the
+checkpoint starts again). Ctrl-C or SIGTERM to the sweep command asks every running trial to checkpoint first
+(a sweep started in the background with ``nohup ... &`` ignores SIGINT, as the shell starts it so: stop it with
+``kill PID``). Ray also retries a trial whose worker process died (``retries``), which resumes it the
 same way. On a cluster, DIR must be on a file system every node sees.
 """
 
@@ -19,11 +21,14 @@ import json
 import logging
 import os
 import shutil
+import signal
 import sys
 import time
 import traceback
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
@@ -222,12 +227,28 @@ def run_sweep(
         configure_logging=True,
     )
     try:
-        _drive(ray, folder, todo, len(trials), len(skipped), cpus_per_trial, retries, progress, result)
+        with _sigterm_as_ctrl_c():
+            _drive(ray, folder, todo, len(trials), len(skipped), cpus_per_trial, retries, progress, result)
     finally:
         ray.shutdown()
         folder.write()
     result.wall_s = time.time() - t_start
     return result
+
+
+@contextlib.contextmanager
+def _sigterm_as_ctrl_c() -> Iterator[None]:
+    """SIGTERM (``kill PID``, a batch scheduler's stop) takes the Ctrl-C path: every running trial checkpoints."""
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        signal.signal(signal.SIGTERM, previous)  # a second SIGTERM while the trials checkpoint ends the driver
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _drive(
