@@ -126,10 +126,24 @@ class JointServos:
     def _integrate(
         self, e0: NDArray[np.float64], e1: NDArray[np.float64], u_pd: NDArray[np.float64], duration: float
     ) -> None:
-        i_max = self._i_max
-        trial = self.integral + (0.5 * duration) * (e0 + e1)
-        u_trial = u_pd + self.gains.ki * trial
-        # saturated in the direction of the error: |u| over the limit with u and e of the same sign
-        windup = (np.abs(u_trial) > self.limit) & (u_trial * e1 > 0)
-        integral = np.where(windup, self.integral, trial)
-        self.integral = np.minimum(np.maximum(integral, -i_max), i_max)
+        self.integral = advance_integral(self.integral, e0, e1, u_pd, duration, self.gains.ki, self.limit, self._i_max)
+
+
+def advance_integral(
+    integral: NDArray[np.float64],
+    e0: NDArray[np.float64],
+    e1: NDArray[np.float64],
+    u_pd: NDArray[np.float64],
+    duration: float,
+    ki: NDArray[np.float64],
+    limit: NDArray[np.float64],
+    i_max: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The error integral after ``duration`` seconds from error ``e0`` to ``e1`` (trapezoidal rule), with the
+    anti-windup of :class:`biped.control.pid.PIDController`: unchanged where the output ``u_pd + ki·I`` is saturated
+    in the direction of the error, and the integral's own contribution clamped to ``limit`` (``i_max = limit/ki``)."""
+    trial = integral + (0.5 * duration) * (e0 + e1)
+    u_trial = u_pd + ki * trial
+    # saturated in the direction of the error: |u| over the limit with u and e of the same sign
+    windup = (np.abs(u_trial) > limit) & (u_trial * e1 > 0)
+    return np.minimum(np.maximum(np.where(windup, integral, trial), -i_max), i_max)

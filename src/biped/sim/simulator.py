@@ -39,8 +39,33 @@ def _as_slice(indices: NDArray[np.int_]) -> slice | NDArray[np.int_]:
     return i
 
 
+def judge_fall(
+    finite: bool,
+    other_body_on_ground: bool,
+    height: float,
+    roll_pitch: tuple[float, float],
+    min_height: float,
+    max_height: float,
+    max_tilt: float,
+) -> str | None:
+    """The one fall test, on any engine's readings: why the robot counts as fallen, or None while it stands (see
+    :meth:`Simulator.fall_reason`). ``height``: the waist's above the ground under it, m."""
+    if not finite:
+        return "physics blew up (NaN/inf state)"
+    if other_body_on_ground:
+        return "a body other than a foot touched the ground"
+    if not min_height <= height <= max_height:
+        return f"waist height {height:.3f} m outside [{min_height:.3f}, {max_height:.3f}] m"
+    tilt = max(abs(roll_pitch[0]), abs(roll_pitch[1]))
+    if tilt > max_tilt:
+        return f"waist tilted {tilt:.2f} rad (limit {max_tilt} rad)"
+    return None
+
+
 class Simulator:
     """One robot in one MuJoCo world."""
+
+    engine = "mujoco"
 
     def __init__(
         self,
@@ -239,19 +264,13 @@ class Simulator:
         max_height]``, or its roll or pitch exceeds ``max_tilt`` (rad). The one fall test of the spline walk and the
         RL environment. ``rpy``: the current :meth:`waist_rpy`, if the caller has it already."""
         if not self.is_finite():
-            return "physics blew up (NaN/inf state)"
-        if self.non_foot_ground_contact():
-            return "a body other than a foot touched the ground"
+            return judge_fall(False, False, 0.0, (0.0, 0.0), min_height, max_height, max_tilt)
         z = float(self._xpos[self.waist_id, 2])
         if not self._flat:
             x, y = self._xpos[self.waist_id, :2].tolist()
             z -= float(self.terrain.height(x, y))
-        if not min_height <= z <= max_height:
-            return f"waist height {z:.3f} m outside [{min_height:.3f}, {max_height:.3f}] m"
         roll, pitch, _ = (self.waist_rpy() if rpy is None else rpy).tolist()
-        if max(abs(roll), abs(pitch)) > max_tilt:
-            return f"waist tilted {max(abs(roll), abs(pitch)):.2f} rad (limit {max_tilt} rad)"
-        return None
+        return judge_fall(True, self.non_foot_ground_contact(), z, (roll, pitch), min_height, max_height, max_tilt)
 
     def is_finite(self) -> bool:
         """False once the physics has blown up since the last :meth:`reset`.
