@@ -66,3 +66,13 @@ def int_in_range(name: str, lo: int, hi: int | None = None) -> type[int]:
 def positive_int(name: str) -> type[int]:
     """An argparse ``type=`` that accepts an integer >= 1 and names the flag in its error."""
     return int_in_range(name, 1)
+
+
+def add_engine_arg(p: argparse.ArgumentParser) -> None:
+    """``--engine``: the physics engine (:mod:`biped.sim.engines`)."""
+    p.add_argument(
+        "--engine",
+        choices=("mujoco", "pybullet"),
+        default="mujoco",
+        help="physics engine (default mujoco; pybullet: the sim-to-sim check, docs/sim2sim.md)",
+    )

@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from biped.cli.common import add_robot_arg, bounded_float, positive_int, robot_from
+from biped.cli.common import add_engine_arg, add_robot_arg, bounded_float, positive_int, robot_from
 from biped.errors import ConfigError
 from biped.paths import MODELS_DIR
 
@@ -85,6 +85,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="ground to evaluate on (slope:5, stairs:0.03:0.25, rough:0.01:0.2, patches:0.3:0.5; biped walk "
         "--terrain lists them); the policy walks it blind",
     )
+    add_engine_arg(p)
     p.add_argument("--video", action=argparse.BooleanOptionalAction, default=True, help="MP4 of the first episode")
     p.add_argument("--bag", type=Path, default=None, metavar="PATH", help="ROS bag of the first episode")
     p.add_argument("--out", type=Path, default=Path("runs/eval"), metavar="DIR")
@@ -134,6 +135,7 @@ def _eval(args: argparse.Namespace) -> int:
         randomize=args.randomize,
         spline_only=args.spline_only,
         env_overrides=overrides,
+        engine=args.engine,
     )
     if robot is not None:
         summary["robot_file"] = str(args.robot)
@@ -145,8 +147,12 @@ def _eval(args: argparse.Namespace) -> int:
         from biped.rl.evaluate import write_filmstrip
         from biped.sim.render import DEFAULT_FPS, render_video
 
-        summary["video"] = str(render_video(env.sim.model, first.qpos_frames, out / "episode_0.mp4", DEFAULT_FPS))
-        summary["filmstrip"] = str(write_filmstrip(env.sim.model, first.qpos_frames, out / "episode_0_strip.png"))
+        summary["video"] = str(
+            render_video(env.sim.render_model, first.qpos_frames, out / "episode_0.mp4", DEFAULT_FPS)
+        )
+        summary["filmstrip"] = str(
+            write_filmstrip(env.sim.render_model, first.qpos_frames, out / "episode_0_strip.png")
+        )
     if args.bag is not None:
         from biped.ros.bag import write_bag
 

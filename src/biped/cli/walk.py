@@ -10,7 +10,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from biped.cli.common import add_robot_arg, bounded_float, robot_from
+from biped.cli.common import add_engine_arg, add_robot_arg, bounded_float, robot_from
 
 if TYPE_CHECKING:
     from biped.gait.params import GaitParams
@@ -34,6 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     walk.add_argument("--gains", type=Path, metavar="FILE", help="PID gains YAML (default: configs/pid.yaml)")
     walk.add_argument("--friction", type=bounded_float("--friction", 0.0, 10.0), metavar="MU", help="floor friction")
     walk.add_argument("--mount", choices=("planar", "free"), default="planar")
+    add_engine_arg(walk)
     walk.add_argument(
         "--terrain",
         nargs="?",
@@ -145,7 +146,10 @@ def _walk(args: argparse.Namespace) -> int:
     robot = robot_from(args)
     gait = _gait_from(args)
     gains = load_gains(args.gains)
-    bar = _LazyBar(round(args.duration / 0.001), enabled=args.duration >= PROGRESS_MIN_DURATION)
+    from biped.sim.engines import physics_timestep
+
+    n_steps = round(args.duration / physics_timestep(args.engine, robot))
+    bar = _LazyBar(n_steps, enabled=args.duration >= PROGRESS_MIN_DURATION)
     if bar.enabled:
         print("planning the gait ...", file=sys.stderr)
     with bar:
@@ -162,6 +166,7 @@ def _walk(args: argparse.Namespace) -> int:
             progress=bar.update,
             terrain=terrain,
             blind=args.blind,
+            engine=args.engine,
         )
     out: Path = args.out
     metrics = result.metrics

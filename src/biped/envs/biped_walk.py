@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import gymnasium as gym
 import mujoco
@@ -12,12 +12,12 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from biped.control.pid import GainsConfig, load_gains
-from biped.control.servo import JointServos
 from biped.envs import rewards
 from biped.envs.randomization import PAPER_FRICTION, FrictionRange
 from biped.robot import names
 from biped.robot.config import RobotConfig, load_robot
 from biped.robot.mjcf import MOUNTS, Mount, set_servo_gains
+from biped.sim.engines import Physics, check_engine, make_physics
 from biped.sim.simulator import CONTACT_THRESHOLD_N, Simulator
 from biped.terrain.spec import Terrain, parse_terrain
 
@@ -173,6 +173,7 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 640),
         terrain: str | Terrain | None = None,
+        engine: str = "mujoco",
     ) -> None:
         if mount not in MOUNTS:
             raise ValueError(f"mount must be one of {MOUNTS} (got {mount!r})")
@@ -190,7 +191,15 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.action_mode: ActionMode = action_mode
         #: The ground (``KIND:PARAMS`` or a :class:`~biped.terrain.Terrain`; None: the paper's flat floor).
         self.terrain = parse_terrain(terrain, "terrain")
-        self.sim = Simulator(self.robot, mount, terrain=self.terrain)
+        #: The physics engine (:mod:`biped.sim.engines`; policies are trained on MuJoCo, ``pybullet`` checks them).
+        self.engine = check_engine(engine)
+        if self.engine != "mujoco" and (action_mode == "torque" or render_mode is not None):
+            raise ValueError(f"the {engine} engine runs position-mode policies without rendering")
+        sim, servos = make_physics(
+            self.engine, self.robot, (load_gains() if gains is None else gains).arrays(), mount, self.terrain
+        )
+        self.sim: Physics = sim
+        self.servos = servos
         self.frame_skip = control_frame_skip(self.sim.dt) if frame_skip is None else int(frame_skip)
         self.control_dt = self.sim.dt * self.frame_skip
         self.max_steps = round(episode_duration / self.control_dt)
@@ -218,8 +227,7 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.q_stand = standing_pose(knee_bend)
         self.q_lower, self.q_upper = self.robot.joint_lower, self.robot.joint_upper
         self.effort = self.robot.effort_limit
-        self.servos = JointServos(self.sim, (load_gains() if gains is None else gains).arrays())
-        if action_mode == "torque":
+        if action_mode == "torque" and isinstance(self.sim, Simulator):
             set_servo_gains(self.sim.model, 0.0, 0.0)  # the drives take the action as a voltage (PWM) command
 
         self.action_space = spaces.Box(-1.0, 1.0, (names.N_JOINTS,), np.float32)
@@ -237,7 +245,7 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.friction = self.sim.friction
         self._obs = np.zeros(OBS_SIZE)
         #: Called after every physics step with the simulator and the joint targets (evaluation records with it).
-        self.substep_hook: Callable[[Simulator, NDArray[np.float64]], None] | None = None
+        self.substep_hook: Callable[[Physics, NDArray[np.float64]], None] | None = None
 
     # ------------------------------------------------------------------ task accessors
     def _observation(self, rpy: NDArray[np.float64] | None = None) -> NDArray[np.float32]:
@@ -299,12 +307,12 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             q_ref = self._q_ref
             self.servos.track(q_ref, n=self.frame_skip, hook=None if hook is None else lambda s: hook(s, q_ref))
         elif hook is None:
-            sim.step(a * self.effort, self.frame_skip)
+            cast(Simulator, sim).step(a * self.effort, self.frame_skip)  # torque mode: MuJoCo only
             self._q_ref = sim.joint_pos()
         else:
             command = a * self.effort
             for _ in range(self.frame_skip):
-                sim.step(command)
+                cast(Simulator, sim).step(command)
                 self._q_ref = sim.joint_pos()
                 hook(sim, self._q_ref)
         rpy = sim.waist_rpy()
@@ -344,8 +352,8 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             return None
         if self._renderer is None:
             h, w = self._render_size
-            self._renderer = mujoco.Renderer(self.sim.model, h, w)
-        self._renderer.update_scene(self.sim.data, camera="side")
+            self._renderer = mujoco.Renderer(self.sim.render_model, h, w)
+        self._renderer.update_scene(cast(Simulator, self.sim).data, camera="side")  # rendering: MuJoCo only
         frame: NDArray[np.uint8] = self._renderer.render()
         return frame
 

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from biped.control.hybrid import SENSOR_BLOCKS, HybridController, Readings, joint_bounds
 from biped.control.pid import GainsConfig
 from biped.envs.biped_walk import BipedWalkEnv
-from biped.envs.perturbations import MassScaler, MotorStrength, PushApplier, draw_pushes
+from biped.envs.perturbations import MassScaler, MotorStrength, NominalOnly, PushApplier, draw_pushes
 from biped.envs.randomization import PAPER_FRICTION, FrictionRange
 from biped.envs.walk_config import WalkTaskConfig
 from biped.envs.walk_rewards import WALK_TERM_KEYS, eq4_weights, walk_terms, walk_total
@@ -24,7 +24,7 @@ from biped.gait.params import GaitParams, load_gait
 from biped.robot import names
 from biped.robot.config import RobotConfig
 from biped.robot.mjcf import Mount
-from biped.sim.simulator import CONTACT_THRESHOLD_N
+from biped.sim.simulator import CONTACT_THRESHOLD_N, Simulator
 from biped.terrain.spec import Terrain
 
 #: Last push start before the reference walk's stop, s (a push during the stop tests the stop, not the walk).
@@ -103,6 +103,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 640),
         terrain: str | Terrain | None = None,
+        engine: str = "mujoco",
     ) -> None:
         self.task = (
             WalkTaskConfig() if task is None else task if isinstance(task, WalkTaskConfig) else WalkTaskConfig(**task)
@@ -119,6 +120,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
             render_mode=render_mode,
             render_size=render_size,
             terrain=terrain,
+            engine=engine,
         )
         self.weights = eq4_weights(w)  # eq. (4)'s penalties as the walking reward weighs them
         self.episode_duration = float(episode_duration)
@@ -132,8 +134,13 @@ class BipedCommandWalkEnv(BipedWalkEnv):
             raise ValueError(
                 f"action.bound of {names.JOINT_NAMES[j]} = {bound[j]} rad exceeds its joint range {span[j]:.3f} rad"
             )
-        self.masses = MassScaler(self.sim.model, self.sim.data)
-        self.motors = MotorStrength(self.sim.model)
+        self.masses: MassScaler | NominalOnly
+        self.motors: MotorStrength | NominalOnly
+        if isinstance(self.sim, Simulator):
+            self.masses, self.motors = MassScaler(self.sim.model, self.sim.data), MotorStrength(self.sim.model)
+        else:
+            self.masses = NominalOnly("link-mass", len(names.LINK_NAMES), self.engine)
+            self.motors = NominalOnly("motor-strength", names.N_JOINTS, self.engine)
         self.pusher = PushApplier(self.sim)
         self.obs_names = self.task.observation
         self.n_actions = self.task.action.size

@@ -14,8 +14,10 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from biped.errors import ConfigError
 from biped.robot import names
 from biped.robot.mjcf import servo_actuator_ids
+from biped.sim.engines import Physics
 from biped.sim.simulator import Simulator
 
 
@@ -69,6 +71,19 @@ class MotorStrength:
         self.scale = s
 
 
+class NominalOnly:
+    """Stands in for :class:`MassScaler` or :class:`MotorStrength` on an engine that has neither (PyBullet): it takes
+    the nominal factors (all 1) and refuses any other."""
+
+    def __init__(self, what: str, n: int, engine: str) -> None:
+        self.what, self.engine = what, engine
+        self.ids = np.arange(n)
+
+    def apply(self, factors: NDArray[np.float64], *_: object) -> None:
+        if not np.all(np.asarray(factors) == 1.0):
+            raise ConfigError(f"the {self.engine} engine has no {self.what} randomization (its range must be [1, 1])")
+
+
 @dataclass(frozen=True)
 class Push:
     """A horizontal force on the waist from ``t0`` for ``duration`` s; ``impulse`` N·s, + = forward."""
@@ -101,7 +116,7 @@ def draw_pushes(
 class PushApplier:
     """Writes the active push (if any) into the waist's ``xfrc_applied`` before each physics step."""
 
-    def __init__(self, sim: Simulator) -> None:
+    def __init__(self, sim: Physics) -> None:
         self.sim = sim
         self.pushes: tuple[Push, ...] = ()
         self.force = 0.0
@@ -124,7 +139,7 @@ class PushApplier:
 
     def set(self, force: float) -> None:
         self.force = force
-        self.sim.data.xfrc_applied[self.sim.waist_id, 0] = force
+        self.sim.push_waist(force)
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped.control.pid import GainsConfig
-from biped.control.servo import JointServos
 from biped.errors import GaitError
 from biped.eval.metrics import gait_metrics
 from biped.gait.generator import Gait, make_gait
@@ -22,8 +21,8 @@ from biped.gait.params import GaitParams
 from biped.gait.terrain import TerrainGait, terrain_gait
 from biped.robot.config import RobotConfig
 from biped.robot.mjcf import Mount
+from biped.sim.engines import Physics, make_physics
 from biped.sim.render import DEFAULT_FPS, QposRecorder
-from biped.sim.simulator import Simulator
 from biped.sim.trajectory import Trajectory, TrajectoryRecorder
 from biped.terrain.spec import FLAT, Terrain
 
@@ -51,7 +50,7 @@ class WalkResult:
     terrain: Terrain
 
 
-def fall_reason(sim: Simulator, hip_height: float) -> str | None:
+def fall_reason(sim: Physics, hip_height: float) -> str | None:
     """Why the robot counts as fallen now (None while it stands): :meth:`Simulator.fall_reason` with the waist
     allowed down to :data:`FALL_HEIGHT_FRACTION` of the commanded hip height."""
     return sim.fall_reason(FALL_HEIGHT_FRACTION * hip_height, max_tilt=FALL_TILT_RAD)
@@ -72,6 +71,7 @@ def run_walk(
     progress: ProgressCallback | None = None,
     terrain: Terrain | None = None,
     blind: bool = False,
+    engine: str = "mujoco",
 ) -> WalkResult:
     """Start from standing, walk the gait for ``duration`` seconds of simulated time and measure it.
 
@@ -79,10 +79,12 @@ def run_walk(
     of the reference (``biped.control.feedforward``) to the PID output. ``seed`` is recorded for reproducibility:
     the run itself is deterministic (no noise is injected). ``progress`` is called with the number of physics steps
     done since its last call. ``terrain`` (None: flat): the ground; on slopes and stairs the gait is planned for it
-    (:mod:`biped.gait.terrain`) unless ``blind``, which walks the flat gait over whatever lies ahead. Raises
+    (:mod:`biped.gait.terrain`) unless ``blind``, which walks the flat gait over whatever lies ahead. ``engine``:
+    the physics (:mod:`biped.sim.engines`; ``pybullet`` has the planar mount and flat floor only). Raises
     :class:`biped.errors.GaitError` before simulating if the gait is unreachable.
     """
     ground = FLAT if terrain is None else terrain
+    sim, servos = make_physics(engine, robot, gains.arrays(), mount, ground)  # first: it refuses what it lacks
     planned: Gait | TerrainGait
     if ground.plannable and not ground.is_flat and not blind:
         if feedforward:
@@ -90,7 +92,6 @@ def run_walk(
         planned = terrain_gait(robot, gait, duration, ground)
     else:
         planned = make_gait(robot, gait, duration)
-    sim = Simulator(robot, mount, terrain=ground)
     if friction is not None:
         sim.set_friction(friction)
     sim.reset(planned.initial_pose(), x=planned.start_x(), pitch=gait.waist_pitch)
@@ -104,12 +105,11 @@ def run_walk(
         from biped.control.feedforward import reference_torques
 
         tau_ff_all = reference_torques(robot, planned, t_grid)  # (the servos cancel the back-EMF themselves)
-    servos = JointServos(sim, gains.arrays())
     rec = TrajectoryRecorder()
     frames = QposRecorder(fps)
     rec.record(sim, q_ref_all[0], qd_ref_all[0])
     if record_video:
-        frames.maybe_record(sim.time, sim.data.qpos)
+        frames.maybe_record(sim.time, sim.render_qpos())
     fall_time, reason = None, None
     chunk = max(1, n_steps // 200)
     for k in range(n_steps):
@@ -121,7 +121,7 @@ def run_walk(
             break  # nothing after a blow-up is worth recording
         rec.record(sim, q_ref_all[k + 1], qd_ref_all[k + 1])
         if record_video:
-            frames.maybe_record(sim.time, sim.data.qpos)
+            frames.maybe_record(sim.time, sim.render_qpos())
         if progress is not None and (k + 1) % chunk == 0:
             progress(chunk)
         if reason is not None:
@@ -144,6 +144,7 @@ def run_walk(
         "duration_s": duration,
     }
     metrics["setup"] = {
+        "engine": engine,
         "mount": mount,
         "friction": sim.friction,
         "feedforward": feedforward,
@@ -162,7 +163,7 @@ def run_walk(
     return WalkResult(
         trajectory=traj,
         metrics=metrics,
-        qpos_frames=frames.array(sim.model.nq),
+        qpos_frames=frames.array(len(sim.render_qpos())),
         fps=fps,
         gait=planned,
         fall_time=fall_time,

@@ -19,8 +19,8 @@ from biped.eval.metrics import gait_metrics
 from biped.rl.algos import load_policy
 from biped.robot.config import RobotConfig
 from biped.robot.names import N_JOINTS
+from biped.sim.engines import Physics
 from biped.sim.render import DEFAULT_FPS, QposRecorder
-from biped.sim.simulator import Simulator
 from biped.sim.trajectory import Trajectory, TrajectoryRecorder
 
 #: Seed of the first evaluation episode; episode i uses EVAL_SEED + i.
@@ -52,11 +52,11 @@ def run_episode(env: BipedWalkEnv, policy: Any, seed: int, film: bool = False, f
     video = QposRecorder(fps)
     zero_qd = np.zeros(N_JOINTS)
 
-    def hook(sim: Simulator, q_ref: NDArray[np.float64]) -> None:
+    def hook(sim: Physics, q_ref: NDArray[np.float64]) -> None:
         if sim.is_finite():
             recorder.record(sim, q_ref, zero_qd)
             if film:
-                video.maybe_record(sim.time, sim.data.qpos)
+                video.maybe_record(sim.time, sim.render_qpos())
 
     obs, info = env.reset(seed=seed)
     hook(env.sim, env.q_ref)  # the initial state is the first sample
@@ -92,7 +92,7 @@ def run_episode(env: BipedWalkEnv, policy: Any, seed: int, film: bool = False, f
         nonfinite=nonfinite,
         friction=float(info["friction"]),
         traj=traj,
-        qpos_frames=video.array(env.sim.model.nq),
+        qpos_frames=video.array(len(env.sim.render_qpos())),
         metrics=metrics,
     )
 
@@ -151,6 +151,7 @@ def evaluate(
     push: float | None = None,
     randomize: bool = False,
     spline_only: bool = False,
+    engine: str = "mujoco",
 ) -> tuple[dict[str, Any], list[Episode], BipedWalkEnv]:
     """Evaluate the policy in ``model_path`` on ``episodes`` seeded episodes in the env it was trained in (with
     ``friction`` replacing its friction range when given, ``robot`` replacing its robot when given, and any
@@ -159,7 +160,8 @@ def evaluate(
     A walking-task policy is evaluated on :func:`~biped.envs.walk_config.evaluation_task`: the nominal robot
     (``randomize``: its training randomization), at the command ``speed`` when given, with one push of ``push`` N·s
     when given. ``spline_only`` runs a zero residual instead of the policy (:class:`ZeroResidual`): the spline + PID
-    walk alone, under the same conditions."""
+    walk alone, under the same conditions. ``engine``: the physics to run it on (:mod:`biped.sim.engines`; the
+    policies are trained on MuJoCo)."""
     model, env_kwargs = load_actor(model_path)
     env_kwargs.update(env_overrides or {})
     if "task" in env_kwargs:
@@ -174,6 +176,10 @@ def evaluate(
         env_kwargs["friction_range"] = friction
     if robot is not None:
         env_kwargs["robot"] = robot
+    if engine != "mujoco":
+        if randomize:
+            raise ConfigError(f"--randomize: the {engine} engine has no mass or motor randomization")
+        env_kwargs["engine"] = engine
     env = make_task_env(env_kwargs).unwrapped
     assert isinstance(env, BipedWalkEnv)
     expected = getattr(model, "obs_size", None)  # an ONNX actor: its input size against this env's observation

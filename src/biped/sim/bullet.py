@@ -3,8 +3,8 @@
 The robot is the exported URDF (:func:`biped.robot.urdf.to_urdf`, the file ROS loads), with the lab boom of the
 ``planar`` mount put above its root: a fixed ``boom`` base and three joints (x slide, z slide, pitch hinge) to the
 waist, as MuJoCo's planar mount does. PyBullet gives a link without ``<inertial>`` a mass of 1 kg, so the sole frames
-(massless in the URDF) are set back to zero mass after loading; every other mass, inertia, joint limit and damping
-is the file's. The floor is a plane whose friction is the robot config's (Bullet multiplies the two bodies'
+(massless in the URDF) get an explicit zero ``<inertial>`` in Bullet's copy, and Bullet's default velocity damping of
+every multibody (0.04 /s) is turned off; every other mass, inertia, joint limit and damping is the file's. The floor is a plane whose friction is the robot config's (Bullet multiplies the two bodies'
 coefficients, so the feet are given 1). Robot links collide only with the floor, as in MuJoCo.
 
 :class:`BulletSimulator` has the accessors of :class:`~biped.sim.simulator.Simulator` that the spline walk, the
@@ -36,7 +36,9 @@ Where the engines differ by construction (docs/sim2sim.md measures what it does 
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -64,20 +66,46 @@ BOOM_JOINTS: tuple[str, str, str] = (names.ROOT_X, names.ROOT_Z, names.ROOT_PITC
 BOOM_BASE = "boom"
 
 
+def _massless() -> ET.Element:
+    inertial = ET.Element("inertial")
+    ET.SubElement(inertial, "mass", value="0")
+    ET.SubElement(inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0")
+    return inertial
+
+
+def _import_pybullet() -> Any:
+    """``import pybullet`` without its build-date line on stdout (printed by its C code at import)."""
+    import sys
+
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            import pybullet
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    return pybullet
+
+
 def boom_urdf(urdf: str, waist_height: float) -> str:
     """``urdf`` (the robot's, rooted at the waist) hung from a fixed boom by x and z slides and a pitch hinge; at
     zero the waist origin is ``waist_height`` above the floor, as in MuJoCo's planar model."""
     root = ET.fromstring(urdf)
+    for frame in root.findall("link"):
+        if frame.find("inertial") is None:  # a frame (the soles): massless, which Bullet needs said (else 1 kg)
+            frame.append(_massless())
     if root.find(f"link[@name='{names.WAIST}']") is None:
         raise ConfigError(f"the URDF has no link {names.WAIST!r} to hang from the boom")
     first = list(root).index(root.find("link"))  # type: ignore[arg-type]
     links = [BOOM_BASE, f"{names.ROOT_X}_link", f"{names.ROOT_Z}_link"]
     new: list[ET.Element] = []
-    for name in links:
+    for name in links:  # massless carriages
         link = ET.Element("link", name=name)
-        inertial = ET.SubElement(link, "inertial")  # massless carriages (without <inertial> Bullet makes them 1 kg)
-        ET.SubElement(inertial, "mass", value="0")
-        ET.SubElement(inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0")
+        link.append(_massless())
         new.append(link)
     for (joint, kind, axis, origin), parent, child in zip(
         [
@@ -108,8 +136,7 @@ class BulletSimulator:
     engine = "pybullet"
 
     def __init__(self, robot: RobotConfig, mount: Mount = "planar", terrain: Terrain | None = None) -> None:
-        import pybullet
-
+        pybullet = _import_pybullet()
         if mount != "planar":
             raise ConfigError(f"the pybullet engine has the planar mount only (got --mount {mount})")
         ground = FLAT if terrain is None else terrain
@@ -128,9 +155,7 @@ class BulletSimulator:
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / f"{robot.name}_boom.urdf"
             path.write_text(self.urdf)
-            self.body = p.loadURDF(
-                str(path), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c
-            )
+            self.body = p.loadURDF(str(path), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
         plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c)
         self.floor = p.createMultiBody(0.0, plane, physicsClientId=c)
         self.index = {
@@ -149,10 +174,10 @@ class BulletSimulator:
         self.link_ids = [link_of[n] for n in names.LINK_NAMES]
         self.foot_links = [link_of[names.foot_name(s)] for s in names.SIDES]
         self.sole_links = [link_of[names.sole_site(s)] for s in names.SIDES]
-        for link in self.sole_links:  # massless frames in the URDF; Bullet made them 1 kg
-            p.changeDynamics(self.body, link, mass=0.0, localInertiaDiagonal=[0.0, 0.0, 0.0], physicsClientId=c)
         for link in self.foot_links:
             p.changeDynamics(self.body, link, lateralFriction=1.0, physicsClientId=c)
+        # Bullet damps every multibody's velocities by default (0.04 /s, an air drag MuJoCo does not have)
+        p.changeDynamics(self.body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
         # no self-collision (not asked for at load), and the floor touches the robot only: nothing else to filter
         p.setJointMotorControlArray(  # Bullet's default velocity motors off: the servos apply torques
             self.body,
@@ -173,6 +198,8 @@ class BulletSimulator:
         self._contacts: list[Any] | None = None
         self._imu_vel_prev = np.zeros(3)
         self._imu_accel = np.array([0.0, 0.0, GRAVITY])
+        self._push = 0.0
+        self._render_model: Any = None
         self.reset()
 
     def close(self) -> None:
@@ -181,10 +208,8 @@ class BulletSimulator:
             self.client = -1
 
     def __del__(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # interpreter shutdown: pybullet may be gone already
             self.close()
-        except Exception:  # interpreter shutdown: pybullet may be gone already
-            pass
 
     # ------------------------------------------------------------------ time
     @property
@@ -220,9 +245,7 @@ class BulletSimulator:
 
     def _floor_contacts(self) -> list[Any]:
         if self._contacts is None:
-            self._contacts = list(
-                self._p.getContactPoints(self.body, self.floor, physicsClientId=self.client)
-            )
+            self._contacts = list(self._p.getContactPoints(self.body, self.floor, physicsClientId=self.client))
         return self._contacts
 
     def _invalidate(self) -> None:
@@ -244,12 +267,23 @@ class BulletSimulator:
         q, qd = self._dofs()
         return q[:3].copy(), qd[:3].copy()
 
+    @property
+    def render_model(self) -> Any:
+        """MuJoCo's planar model of the same robot, which draws :meth:`render_qpos` (built at the first call)."""
+        if self._render_model is None:
+            from biped.robot.mjcf import build_model
+
+            self._render_model = build_model(self.robot, "planar")
+        return self._render_model
+
+    def push_waist(self, force_x: float) -> None:
+        """A horizontal force on the waist's centre of mass from the next step on, N (0 ends it)."""
+        self._push = float(force_x)
+
     def render_qpos(self) -> NDArray[np.float64]:
-        """This state as the ``qpos`` of MuJoCo's planar model (its z slide counts from the leg length): the same
-        video pipeline renders either engine."""
-        q = self._dofs()[0].copy()
-        q[1] -= self.robot.leg_length
-        return q
+        """This state as the ``qpos`` of MuJoCo's planar model (the boom's z slide counts from the leg length, as
+        MuJoCo's does): the same video pipeline renders either engine."""
+        return self._dofs()[0].copy()
 
     def waist_pos(self) -> NDArray[np.float64]:
         return np.array(self._link_states()[0][4])
@@ -365,6 +399,7 @@ class BulletSimulator:
         self._invalidate()
         self._steps = 0
         self._torque[:] = 0.0
+        self._push = 0.0
         self._imu_vel_prev = self._imu_velocity()
         self._imu_accel = np.array([0.0, 0.0, GRAVITY])  # at rest: the specific force holds gravity up
 
@@ -391,8 +426,14 @@ class BulletSimulator:
         """``n`` physics steps with the torques last applied."""
         if n < 1:
             raise ValueError(f"n must be >= 1 physics step (got {n})")
+        p, c = self._p, self.client
         for _ in range(n):
-            self._p.stepSimulation(physicsClientId=self.client)
+            if self._push != 0.0:  # Bullet clears external forces after every step
+                com = self._link_states()[0][0]
+                p.applyExternalForce(
+                    self.body, self.waist_link, [self._push, 0.0, 0.0], com, p.WORLD_FRAME, physicsClientId=c
+                )
+            p.stepSimulation(physicsClientId=c)
             self._steps += 1
             self._invalidate()
             v = self._imu_velocity()
@@ -415,7 +456,7 @@ class BulletSimulator:
         foot in contact, its contact point's x and z velocity, and its pitch rate too when it stands on more than
         an edge (contact points more than 1 cm apart along x). Empty when both feet are in the air."""
         p, c = self._p, self.client
-        q, qd = self._dofs()
+        q = self._dofs()[0]
         zeros = [0.0] * len(q)
         rows: list[NDArray[np.float64]] = []
         states = self._link_states()
@@ -426,9 +467,7 @@ class BulletSimulator:
             com, orn = np.array(states[1 + 3 * k + 2][0]), states[1 + 3 * k + 2][1]
             rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
             local = rot.T @ (points.mean(axis=0) - com)  # Bullet wants the point in the link's inertial frame
-            lin, ang = p.calculateJacobian(
-                self.body, link, local.tolist(), q.tolist(), zeros, zeros, physicsClientId=c
-            )
+            lin, ang = p.calculateJacobian(self.body, link, local.tolist(), q.tolist(), zeros, zeros, physicsClientId=c)
             lin, ang = np.array(lin), np.array(ang)
             rows += [lin[0], lin[2]]
             if np.ptp(points[:, 0]) > 0.01:

@@ -285,7 +285,20 @@ class Simulator:
         # a sum of finite values cannot overflow), and is one C call
         return math.isfinite(self._qacc.sum()) and math.isfinite(self._qvel.sum()) and math.isfinite(self._qpos.sum())
 
+    def render_qpos(self) -> NDArray[np.float64]:
+        """The state to draw (:mod:`biped.sim.render`): ``qpos``."""
+        return self._qpos.copy()
+
+    @property
+    def render_model(self) -> mujoco.MjModel:
+        """The model that draws :meth:`render_qpos`."""
+        return self.model
+
     # ------------------------------------------------------------------ modification
+    def push_waist(self, force_x: float) -> None:
+        """A horizontal force on the waist's centre of mass from the next step on, N (0 ends it)."""
+        self.data.xfrc_applied[self.waist_id, 0] = force_x
+
     @property
     def friction(self) -> float:
         return float(self.model.geom_friction[self.floor_id, 0])

@@ -14,7 +14,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from biped.io import atomic_write_bytes
-from biped.sim.simulator import CONTACT_THRESHOLD_N, Simulator
+from biped.sim.engines import Physics
+from biped.sim.simulator import CONTACT_THRESHOLD_N
 
 
 @dataclass(frozen=True)
@@ -100,7 +101,7 @@ class TrajectoryRecorder:
     def __len__(self) -> int:
         return len(self._rows["t"])
 
-    def record(self, sim: Simulator, q_ref: ArrayLike, qd_ref: ArrayLike) -> None:
+    def record(self, sim: Physics, q_ref: ArrayLike, qd_ref: ArrayLike) -> None:
         r = self._rows
         r["t"].append(np.asarray(sim.time))
         r["q"].append(sim.joint_pos())
