@@ -3,9 +3,10 @@
 The robot is the exported URDF (:func:`biped.robot.urdf.to_urdf`, the file ROS loads), with the lab boom of the
 ``planar`` mount put above its root: a fixed ``boom`` base and three joints (x slide, z slide, pitch hinge) to the
 waist, as MuJoCo's planar mount does. PyBullet gives a link without ``<inertial>`` a mass of 1 kg, so the sole frames
-(massless in the URDF) get an explicit zero ``<inertial>`` in Bullet's copy, and Bullet's default velocity damping of
-every multibody (0.04 /s) is turned off; every other mass, inertia, joint limit and damping is the file's. The floor is a plane whose friction is the robot config's (Bullet multiplies the two bodies'
-coefficients, so the feet are given 1). Robot links collide only with the floor, as in MuJoCo.
+(massless in the URDF) get an explicit zero ``<inertial>`` in Bullet's copy, and Bullet's default velocity damping
+of every multibody (0.04 /s) is turned off; every other mass, inertia, joint limit and damping is the file's. The
+floor is a plane whose friction is the robot config's (Bullet multiplies the two bodies' coefficients, so the feet
+are given 1). Robot links collide only with the floor, as in MuJoCo.
 
 :class:`BulletSimulator` has the accessors of :class:`~biped.sim.simulator.Simulator` that the spline walk, the
 environments and :class:`~biped.sim.trajectory.TrajectoryRecorder` read, with the same names, frames and units, so
