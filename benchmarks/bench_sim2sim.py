@@ -4,8 +4,9 @@
         models/ddpg_paper.zip] [--out docs/data/sim2sim.json]
 
 The spline walk runs ``--duration`` s on each engine (``biped walk --engine E``); each policy runs ``--episodes``
-evaluation episodes on each engine with the same seeds (``biped eval MODEL --engine E``: friction drawn per episode
-from the policy's range, the walking task at its command levels, no other randomization). Tracking RMSE, distance,
+evaluation episodes on each engine with the same seeds (``biped eval MODEL --engine E [--speed V]``: friction drawn
+per episode from the policy's range, a walking-task policy at 0, the spline gait's 0.23 and 0.5 m/s, no other
+randomization). Tracking RMSE, distance,
 stride, touchdowns, falls, cost of transport and the largest torque are written to ``--out`` and printed as a
 Markdown table (docs/sim2sim.md).
 """
@@ -53,11 +54,11 @@ def _walk(engine: str, duration: float) -> dict[str, Any]:
     }
 
 
-def _policy(model: Path, engine: str, episodes: int) -> dict[str, Any]:
+def _policy(model: Path, engine: str, episodes: int, speed: float | None) -> dict[str, Any]:
     from biped.rl.evaluate import evaluate
 
     t0 = time.perf_counter()
-    summary, eps, _ = evaluate(model, episodes=episodes, film_first=False, engine=engine)
+    summary, eps, _ = evaluate(model, episodes=episodes, film_first=False, engine=engine, speed=speed)
     wall = time.perf_counter() - t0
     gait = summary["gait"]
     out = {
@@ -73,6 +74,20 @@ def _policy(model: Path, engine: str, episodes: int) -> dict[str, Any]:
         out["walking_speed_mps"] = gait["walking_speed_mps"]
         out["command_mps"] = gait["command_mps"]
     return out
+
+
+def _speeds(model: Path) -> list[float | None]:
+    """The commands a walking-task policy is checked at (standing, the spline gait's, the fastest); the paper's
+    policy has none."""
+    from biped.gait.params import load_gait
+    from biped.rl.evaluate import load_actor
+
+    _, kwargs = load_actor(model)
+    return [0.0, round(load_gait().speed, 4), 0.5] if "task" in kwargs else [None]
+
+
+def _label(engine: str, speed: float | None) -> str:
+    return engine if speed is None else f"{engine} at {speed:g} m/s"
 
 
 def main() -> None:
@@ -94,7 +109,8 @@ def main() -> None:
         "policies": {str(m.relative_to(ROOT) if m.is_relative_to(ROOT) else m): {} for m in args.models},
     }
     for model, key in zip(args.models, report["policies"], strict=True):
-        report["policies"][key] = {e: _policy(model, e, args.episodes) for e in ENGINES}
+        speeds = _speeds(model)
+        report["policies"][key] = {_label(e, v): _policy(model, e, args.episodes, v) for v in speeds for e in ENGINES}
     from biped.io import write_json
 
     write_json(args.out, report)
@@ -119,8 +135,7 @@ def main() -> None:
     print(f"| policy ({args.episodes} episodes) | engine | fall rate | episode s | distance m | speed m/s | stride m |")
     print("|---|---|---|---|---|---|---|")
     for key, per in report["policies"].items():
-        for e in ENGINES:
-            r = per[e]
+        for e, r in per.items():
             speed = r.get("walking_speed_mps", r["mean_speed_mps"])
             print(
                 f"| {key} | {e} | {r['fall_rate']:.2f} | {r['mean_episode_length_s']:.1f} | "

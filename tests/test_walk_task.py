@@ -28,6 +28,7 @@ from biped.errors import ConfigError
 from biped.eval.walk import run_walk
 from biped.gait.params import load_gait
 from biped.robot.config import RobotConfig
+from biped.sim.engines import Physics
 from biped.sim.simulator import Simulator
 from test_cli_rl import assert_one_line_error, run_cli
 
@@ -57,16 +58,19 @@ def make(task: WalkTaskConfig | None = None, **kw: Any) -> BipedCommandWalkEnv:
     return BipedCommandWalkEnv(task=nominal_task() if task is None else task, episode_duration=SHORT, **kw)
 
 
-@pytest.mark.parametrize("timing", [0.0, 0.5])
-def test_zero_residual_walks_exactly_like_biped_walk(robot: RobotConfig, timing: float) -> None:
-    """With or without the clock-rate action, an all-zero action is the spline walk, bit for bit."""
+@pytest.mark.parametrize(("timing", "engine"), [(0.0, "mujoco"), (0.5, "mujoco"), (0.0, "pybullet")])
+def test_zero_residual_walks_exactly_like_biped_walk(robot: RobotConfig, timing: float, engine: str) -> None:
+    """With or without the clock-rate action, an all-zero action is the spline walk, bit for bit, on either engine
+    (on PyBullet's 1-kHz step too: the reference is sampled at the engine's rate)."""
     env = make(
-        nominal_task(action={"mode": "residual", "bound": [0.3, 0.3, 0.3], "timing": timing}), friction_range=(0.8, 0.8)
+        nominal_task(action={"mode": "residual", "bound": [0.3, 0.3, 0.3], "timing": timing}),
+        friction_range=(0.8, 0.8),
+        engine=engine,
     )
     q: list[np.ndarray] = []
     waist: list[np.ndarray] = []
 
-    def hook(sim: Simulator, q_ref: np.ndarray) -> None:
+    def hook(sim: Physics, q_ref: np.ndarray) -> None:
         q.append(sim.joint_pos())
         waist.append(sim.waist_pos())
 
@@ -77,7 +81,7 @@ def test_zero_residual_walks_exactly_like_biped_walk(robot: RobotConfig, timing:
     while not done:
         _, _, term, trunc, info = env.step(zero)
         done, n = term or trunc, n + 1
-    walk = run_walk(robot, load_gait(), load_gains(), duration=SHORT, friction=0.8, record_video=False)
+    walk = run_walk(robot, load_gait(), load_gains(), duration=SHORT, friction=0.8, record_video=False, engine=engine)
     assert walk.fall_time is None and not info["fell"] and n == env.max_steps
     # bit for bit, every physics step: the joints and the waist's path through the world
     np.testing.assert_array_equal(np.array(q), walk.trajectory.q[1:])

@@ -43,11 +43,16 @@ def command_levels(low: float, high: float, levels: int, default: float) -> tupl
 
 
 def reference_gait(
-    robot: RobotConfig, task: WalkTaskConfig, speed: float, duration: float, base: GaitParams | None = None
+    robot: RobotConfig,
+    task: WalkTaskConfig,
+    speed: float,
+    duration: float,
+    base: GaitParams | None = None,
+    dt: float | None = None,
 ) -> SampledGait:
     """The walking task's reference walk at ``speed`` m/s over ``duration`` s: ``base`` (default
     ``configs/gait.yaml``) blended towards the task's fast gait (:func:`gait_params_for_speed`), sampled at the
-    physics rate."""
+    physics rate (``dt``, default MuJoCo's for ``robot``)."""
     f = task.fast_gait
     params = gait_params_for_speed(
         load_gait() if base is None else base,
@@ -58,7 +63,7 @@ def reference_gait(
         f.double_support_fraction,
         f.start_duration,
     )
-    return sampled_gait(robot, params, duration, speed)
+    return sampled_gait(robot, params, duration, speed, dt)
 
 
 class BipedCommandWalkEnv(BipedWalkEnv):
@@ -166,7 +171,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
     # ------------------------------------------------------------------ reference
     def gait_for(self, speed: float) -> SampledGait:
         """The reference walk at ``speed`` m/s for one episode (planned once per process and speed)."""
-        return reference_gait(self.robot, self.task, speed, self.episode_duration, self.gait_base)
+        return reference_gait(self.robot, self.task, speed, self.episode_duration, self.gait_base, self.sim.dt)
 
     @property
     def residual_bound(self) -> NDArray[np.float64]:

@@ -79,17 +79,20 @@ def gait_params_for_speed(
     )
 
 
-def sampled_gait(robot: RobotConfig, params: GaitParams, duration: float, speed: float) -> SampledGait:
-    """The walk of ``params`` over ``duration`` s, sampled every physics step of ``robot`` (cached per process)."""
-    return _sampled(robot.model_dump_json(), params.model_dump_json(), float(duration), float(speed))
+def sampled_gait(
+    robot: RobotConfig, params: GaitParams, duration: float, speed: float, dt: float | None = None
+) -> SampledGait:
+    """The walk of ``params`` over ``duration`` s, sampled every ``dt`` s (default: the physics step of ``robot``'s
+    MuJoCo model; another engine's step for another engine), cached per process."""
+    step = robot.simulation.timestep if dt is None else float(dt)
+    return _sampled(robot.model_dump_json(), params.model_dump_json(), float(duration), float(speed), step)
 
 
 @lru_cache(maxsize=64)
-def _sampled(robot_json: str, params_json: str, duration: float, speed: float) -> SampledGait:
+def _sampled(robot_json: str, params_json: str, duration: float, speed: float, dt: float) -> SampledGait:
     robot = RobotConfig.model_validate_json(robot_json)
     params = GaitParams.model_validate_json(params_json)
     gait = make_gait(robot, params, duration)
-    dt = robot.simulation.timestep
     t = np.arange(round(duration / dt) + 1, dtype=float) * dt  # the grid of biped.eval.walk.run_walk
     q, qd = gait.reference(t), gait.reference(t, 1)
     com_x = gait.plan.world_state(t).com_x
