@@ -38,6 +38,7 @@ Where the engines differ by construction (docs/sim2sim.md measures what it does 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import math
 import os
 import tempfile
@@ -75,19 +76,21 @@ def _massless() -> ET.Element:
 
 
 def _import_pybullet() -> Any:
-    """``import pybullet`` without its build-date line on stdout (printed by its C code at import)."""
+    """``import pybullet`` without the build-date line its C code writes to stderr at import."""
     import sys
 
     if "pybullet" in sys.modules:
         return sys.modules["pybullet"]
-    sys.stdout.flush()
-    saved = os.dup(1)
+    sys.stderr.flush()
+    saved = os.dup(2)
     try:
         with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
+            os.dup2(null.fileno(), 2)
             import pybullet
+
+            ctypes.CDLL(None).fflush(None)
     finally:
-        os.dup2(saved, 1)
+        os.dup2(saved, 2)
         os.close(saved)
     return pybullet
 
@@ -262,11 +265,6 @@ class BulletSimulator:
     def joint_torque(self) -> NDArray[np.float64]:
         """Motor torque on each joint in the last step (drive plus back-EMF, after the current limit), N·m."""
         return self._torque.copy()
-
-    def boom_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(x, z, pitch) of the boom's joints and their velocities (MuJoCo's planar qpos[:3], qvel[:3])."""
-        q, qd = self._dofs()
-        return q[:3].copy(), qd[:3].copy()
 
     @property
     def render_model(self) -> Any:
