@@ -286,17 +286,22 @@ def _drive(
     bar.set_description("sweep")
     pending = list(refs)
     done_frac: dict[str, float] = {}
+    first_frac: dict[str, float] = {}
     try:
         while pending:
             ready, pending = ray.wait(pending, num_returns=1, timeout=REPORT_EVERY_S)
             for ref in ready:
                 _collect(ray, ref, refs[ref], folder, result, done_frac)
             try:
-                frac = ray.get(board.get.remote()) | done_frac
+                reported = ray.get(board.get.remote())
             except ray.exceptions.RayError as err:  # the board lives as long as the cluster: it went away
                 raise SweepError(
                     f"the Ray cluster stopped ({type(err).__name__}); rerun the same command to resume the trials"
                 ) from None
+            for name, f in reported.items():  # a resumed trial's first report: the share trained before this run
+                first_frac.setdefault(name, f)
+            bar.initial = n_done_before + sum(first_frac.values())  # so the rate and ETA count this run's work
+            frac = reported | done_frac
             running = sum(1 for ref in pending if refs[ref].name in frac)  # started: it has reported
             bar.n = n_done_before + sum(frac.values())
             bar.set_postfix_str(
