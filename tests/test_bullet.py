@@ -126,3 +126,13 @@ def test_what_pybullet_lacks_is_one_line(
 ) -> None:
     code, _, err = run_cli([*argv, "--out", str(tmp_path), "--no-video"], capsys)
     assert_one_line_error(code, err, needle)
+
+
+def test_what_the_pybullet_env_lacks_is_refused() -> None:
+    from biped.envs.biped_walk import BipedWalkEnv
+    from biped.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="position-mode policies without rendering"):
+        BipedWalkEnv(action_mode="torque", engine="pybullet")
+    with pytest.raises(ConfigError, match="engine must be one of mujoco, pybullet"):
+        BipedWalkEnv(engine="gazebo")

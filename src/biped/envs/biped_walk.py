@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from biped.control.pid import GainsConfig, load_gains
 from biped.envs import rewards
 from biped.envs.randomization import PAPER_FRICTION, FrictionRange
+from biped.errors import ConfigError
 from biped.robot import names
 from biped.robot.config import RobotConfig, load_robot
 from biped.robot.mjcf import MOUNTS, Mount, set_servo_gains
@@ -194,7 +195,7 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         #: The physics engine (:mod:`biped.sim.engines`; policies are trained on MuJoCo, ``pybullet`` checks them).
         self.engine = check_engine(engine)
         if self.engine != "mujoco" and (action_mode == "torque" or render_mode is not None):
-            raise ValueError(f"the {engine} engine runs position-mode policies without rendering")
+            raise ConfigError(f"the {engine} engine runs position-mode policies without rendering (MuJoCo does all)")
         sim, servos = make_physics(
             self.engine, self.robot, (load_gains() if gains is None else gains).arrays(), mount, self.terrain
         )

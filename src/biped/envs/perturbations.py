@@ -114,7 +114,7 @@ def draw_pushes(
 
 
 class PushApplier:
-    """Writes the active push (if any) into the waist's ``xfrc_applied`` before each physics step."""
+    """Puts the active push (if any) on the waist before each physics step (:meth:`Physics.push_waist`)."""
 
     def __init__(self, sim: Physics) -> None:
         self.sim = sim

@@ -185,11 +185,6 @@ class RobotConfig(StrictModel):
         """Slope of each actuator's torque-speed line, N·m·s/rad."""
         return self._per_joint("back_emf_damping")
 
-    @property
-    def armature(self) -> np.ndarray:
-        """Reflected rotor inertia at each joint, kg·m²."""
-        return self._per_joint("armature")
-
     def joint_spec(self, joint: str) -> JointSpec:
         """Spec of a joint by its full name (``left_knee``)."""
         if joint not in JOINT_NAMES:
