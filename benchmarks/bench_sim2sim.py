@@ -5,7 +5,8 @@
 
 The spline walk runs ``--duration`` s on each engine (``biped walk --engine E``); each policy runs ``--episodes``
 evaluation episodes on each engine with the same seeds (``biped eval MODEL --engine E [--speed V]``: friction drawn
-per episode from the policy's range, a walking-task policy at 0, the spline gait's 0.23 and 0.5 m/s, no other
+per episode from the policy's range, a walking-task policy at 0, the spline gait's 0.23 and 0.5 m/s, and its
+zero residual there too (``--spline-only``: the spline + PID walk alone under the same conditions), no other
 randomization). Tracking RMSE, distance,
 stride, touchdowns, falls, cost of transport and the largest torque are written to ``--out`` and printed as a
 Markdown table (docs/sim2sim.md).
@@ -54,11 +55,13 @@ def _walk(engine: str, duration: float) -> dict[str, Any]:
     }
 
 
-def _policy(model: Path, engine: str, episodes: int, speed: float | None) -> dict[str, Any]:
+def _policy(model: Path, engine: str, episodes: int, speed: float | None, spline_only: bool) -> dict[str, Any]:
     from biped.rl.evaluate import evaluate
 
     t0 = time.perf_counter()
-    summary, eps, _ = evaluate(model, episodes=episodes, film_first=False, engine=engine, speed=speed)
+    summary, eps, _ = evaluate(
+        model, episodes=episodes, film_first=False, engine=engine, speed=speed, spline_only=spline_only
+    )
     wall = time.perf_counter() - t0
     gait = summary["gait"]
     out = {
@@ -86,8 +89,9 @@ def _speeds(model: Path) -> list[float | None]:
     return [0.0, round(load_gait().speed, 4), 0.5] if "task" in kwargs else [None]
 
 
-def _label(engine: str, speed: float | None) -> str:
-    return engine if speed is None else f"{engine} at {speed:g} m/s"
+def _label(engine: str, speed: float | None, spline_only: bool) -> str:
+    label = engine if speed is None else f"{engine} at {speed:g} m/s"
+    return f"{label}, spline alone" if spline_only else label
 
 
 def main() -> None:
