@@ -114,7 +114,10 @@ def main() -> None:
     }
     for model, key in zip(args.models, report["policies"], strict=True):
         speeds = _speeds(model)
-        report["policies"][key] = {_label(e, v): _policy(model, e, args.episodes, v) for v in speeds for e in ENGINES}
+        runs = [(v, alone) for v in speeds for alone in ((False, True) if v is not None else (False,))]
+        report["policies"][key] = {
+            _label(e, v, alone): _policy(model, e, args.episodes, v, alone) for v, alone in runs for e in ENGINES
+        }
     from biped.io import write_json
 
     write_json(args.out, report)
