@@ -33,6 +33,7 @@ import biped  # noqa: F401  (registers the environment)
 from biped.envs import ENV_ID
 from biped.envs.biped_walk import BipedWalkEnv
 from biped.rl.vec_env import SharedMemoryVecEnv
+from biped.sim.simulator import Simulator
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -78,13 +79,15 @@ def bench_single(steps: int, repeats: int) -> dict[str, Any]:
     fs = env.frame_skip
     env.reset(seed=0)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    model = env.sim.model
+    sim = env.sim
+    assert isinstance(sim, Simulator)  # MuJoCo's own model and data
+    model = sim.model
     state0 = np.zeros(mujoco.mj_stateSize(model, spec))
-    mujoco.mj_getState(model, env.sim.data, state0, spec)
+    mujoco.mj_getState(model, sim.data, state0, spec)
     ctrls = []
     for a in _actions("random", steps)[:, 0]:
         env.step(a)
-        ctrls.append(env.sim.data.ctrl.copy())
+        ctrls.append(sim.data.ctrl.copy())
     ctrl = np.repeat(np.array(ctrls), fs, axis=0)[None]  # (1, steps * frame_skip, nu)
     data = mujoco.MjData(model)
     best_rollout = best_loop = 0.0
@@ -141,11 +144,13 @@ def bench_batched(steps: int, repeats: int, n_envs: int) -> dict[str, Any]:
     # Raw MuJoCo: N independent standing robots, one rollout thread each.
     env = _env()
     env.reset(seed=0)
-    model, fs = env.sim.model, env.frame_skip
+    sim = env.sim
+    assert isinstance(sim, Simulator)
+    model, fs = sim.model, env.frame_skip
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state0 = np.zeros(mujoco.mj_stateSize(model, spec))
-    mujoco.mj_getState(model, env.sim.data, state0, spec)
-    ctrl = np.repeat(env.sim.data.ctrl[None, None], steps * fs, axis=1)
+    mujoco.mj_getState(model, sim.data, state0, spec)
+    ctrl = np.repeat(sim.data.ctrl[None, None], steps * fs, axis=1)
     for threads in (1, n_envs):
         datas = [mujoco.MjData(model) for _ in range(threads)]
         best = 0.0

@@ -18,6 +18,7 @@ from biped.envs.randomization import FrictionRange, parse_friction
 from biped.envs.rewards import TERM_KEYS
 from biped.errors import ConfigError
 from biped.robot.mjcf import MOUNTS
+from conftest import mj
 
 SL = obs_slices()
 
@@ -165,10 +166,10 @@ def test_friction_is_drawn_in_range_and_applied_to_the_model() -> None:
         _, info = env.reset(seed=seed)
         mu = info["friction"]
         assert 0.5 <= mu <= 1.0
-        assert env.sim.model.geom_friction[env.sim.floor_id, 0] == mu
+        assert mj(env).model.geom_friction[mj(env).floor_id, 0] == mu
         draws.append(mu)
         env.step(np.zeros(6, np.float32))
-        d = env.sim.data
+        d = mj(env).data
         assert d.ncon > 0  # the contacts of the feet take the floor's friction
         assert all(d.contact[i].friction[0] == pytest.approx(mu) for i in range(d.ncon))
     assert np.ptp(draws) > 0.2  # really randomized
@@ -187,7 +188,7 @@ def test_friction_range_parsing() -> None:
 def test_non_finite_physics_ends_the_episode_cleanly() -> None:
     env = make()
     env.reset(seed=0)
-    env.sim.data.qvel[:] = np.nan
+    mj(env).data.qvel[:] = np.nan
     obs, reward, terminated, truncated, info = env.step(np.zeros(6, np.float32))
     assert terminated and not truncated
     assert info["nonfinite"] and reward == 0.0
@@ -244,7 +245,7 @@ def test_torque_actions_scale_to_the_actuator_limits() -> None:
     env = make(action_mode="torque")
     env.reset(seed=0)
     env.step(np.ones(6, np.float32))
-    np.testing.assert_allclose(env.sim.data.ctrl[env.sim.servo_ids], env.robot.effort_limit)
+    np.testing.assert_allclose(mj(env).data.ctrl[mj(env).servo_ids], env.robot.effort_limit)
 
 
 def test_observation_layout_is_documented() -> None:

@@ -15,7 +15,9 @@ from biped.control.servo import JointServos
 from biped.envs import ENV_ID
 from biped.envs.biped_walk import BipedWalkEnv, standing_pose
 from biped.robot.config import RobotConfig, load_robot
+from biped.sim.engines import Physics
 from biped.sim.simulator import Simulator
+from conftest import mj
 
 
 def make(**kw: Any) -> BipedWalkEnv:
@@ -37,7 +39,7 @@ def test_torque_speed_envelope_holds_in_every_physics_step(mode: str) -> None:
     taus, speeds = [], []
     prev: list[np.ndarray] = []
 
-    def hook(sim: Simulator, _q: np.ndarray) -> None:
+    def hook(sim: Physics, _q: np.ndarray) -> None:
         if prev:  # the torque of a step was computed from the velocity at its start
             taus.append(sim.joint_torque())
             speeds.append(prev[-1])
@@ -141,7 +143,7 @@ def test_reset_never_starts_inside_the_floor() -> None:
     deepest, touching = 0.0, 0
     for seed in range(200):
         env.reset(seed=seed)
-        d = env.sim.data
+        d = mj(env).data
         deepest = min([deepest, *(d.contact[i].dist for i in range(d.ncon))])
         touching += abs(env.sim.lowest_foot_point()) < 1e-9
     assert deepest > -5e-4

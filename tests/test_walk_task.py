@@ -16,7 +16,7 @@ from biped.control.hybrid import OBS_SCALE
 from biped.control.pid import load_gains
 from biped.envs import WALK_ENV_ID, env_id_for
 from biped.envs.command_walk import BipedCommandWalkEnv, command_levels
-from biped.envs.perturbations import MotorStrength, Push, PushApplier, draw_pushes
+from biped.envs.perturbations import MassScaler, MotorStrength, Push, PushApplier, draw_pushes
 from biped.envs.walk_config import (
     ACTOR_OBSERVATIONS,
     NO_RANDOMIZATION,
@@ -30,6 +30,7 @@ from biped.gait.params import load_gait
 from biped.robot.config import RobotConfig
 from biped.sim.engines import Physics
 from biped.sim.simulator import Simulator
+from conftest import mj
 from test_cli_rl import assert_one_line_error, run_cli
 
 #: The spline walk's own speed (configs/gait.yaml: 0.3 m per 1.3 s).
@@ -124,10 +125,10 @@ def test_the_actor_sees_no_world_frame_quantity() -> None:
     env.reset(seed=0, options={"speed": V0})
     for _ in range(60):
         env.step(ZERO)
-    env.sim.forward()  # the accelerometer of this very state (after a step it describes the step taken)
+    mj(env).forward()  # the accelerometer of this very state (after a step it describes the step taken)
     obs = env._observation()
-    env.sim.data.qpos[0] += 1.0  # planar mount: qpos[0] is the waist's world x
-    env.sim.forward()
+    mj(env).data.qpos[0] += 1.0  # planar mount: qpos[0] is the waist's world x
+    mj(env).forward()
     np.testing.assert_array_equal(env._observation(), obs)
     assert not set(env.obs_names) & {"com_pos", "com_vel"}
     for world in ("com_vel", "com_pos", "friction"):
@@ -139,6 +140,7 @@ def test_randomization_stays_in_range_is_applied_and_reported() -> None:
     task = WalkTaskConfig.model_validate({"command": FEW_LEVELS, "reset_noise": 0.0})
     r = task.randomization
     env = BipedCommandWalkEnv(task=task, episode_duration=SHORT, friction_range=(0.5, 1.0))
+    assert isinstance(env.masses, MassScaler) and isinstance(env.motors, MotorStrength)
     mass0 = env.masses.mass0.copy()
     stall = env.robot.effort_limit
     seen_latency, pushes = set(), 0
@@ -148,10 +150,10 @@ def test_randomization_stays_in_range_is_applied_and_reported() -> None:
         assert 0.5 <= d["friction"] <= 1.0 and env.sim.friction == d["friction"]
         m = np.array(d["mass_scale"])
         assert np.all((r.mass_scale.low <= m) & (m <= r.mass_scale.high))
-        np.testing.assert_allclose(env.sim.model.body_mass[env.masses.ids], mass0 * m)
+        np.testing.assert_allclose(mj(env).model.body_mass[env.masses.ids], mass0 * m)
         s = np.array(d["motor_strength"])
         assert np.all((r.motor_strength.low <= s) & (s <= r.motor_strength.high))
-        np.testing.assert_allclose(env.sim.model.jnt_actfrcrange[env.motors.joints, 1], stall * s)
+        np.testing.assert_allclose(mj(env).model.jnt_actfrcrange[env.motors.joints, 1], stall * s)
         assert r.latency.low <= d["latency_s"] <= r.latency.high + 1e-12
         seen_latency.add(d["latency_s"])
         assert len(d["pushes"]) == r.push.per_episode
@@ -211,7 +213,7 @@ def test_a_blow_up_ends_the_episode_cleanly() -> None:
     assert term and not trunc and info["nonfinite"] and reward == 0.0
     np.testing.assert_array_equal(obs2, obs)
     env.reset(seed=0)
-    env.sim.data.qvel[:] = np.inf  # the physics itself blows up
+    mj(env).data.qvel[:] = np.inf  # the physics itself blows up
     _, reward, term, _, info = env.step(ZERO)
     assert term and info["nonfinite"] and reward == 0.0 and all(info[k] == 0.0 for k in WALK_TERM_KEYS)
 
