@@ -102,7 +102,7 @@ def test_a_sweep_survives_a_killed_worker_and_runs_each_trial_once(tmp_path: Pat
     does nothing; the report has both grid points."""
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text(
-        TINY.replace("timesteps: 200", "timesteps: 1000").replace("checkpoint_freq: 100", "checkpoint_freq: 200")
+        TINY.replace("timesteps: 200", "timesteps: 600").replace("checkpoint_freq: 100", "checkpoint_freq: 200")
     )
     out = tmp_path / "sweep"
     argv = ["sweep", str(cfg), "--seeds", "0-1", "--grid", "hyper.learning_rate=0.001,0.0003", "--out", str(out)]
@@ -128,14 +128,14 @@ def test_a_sweep_survives_a_killed_worker_and_runs_each_trial_once(tmp_path: Pat
     ]
     for run in others:
         info = json.loads((run / "run.json").read_text())
-        assert info["status"] == "finished" and info["timesteps"] == 1000 and sessions(run) == 1
+        assert info["status"] == "finished" and info["timesteps"] == 600 and sessions(run) == 1
         assert (run / "final_model.zip").is_file()
 
     r = biped(*argv, "--no-progress")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "3 of 4 trials finished already" in r.stdout
     info = json.loads((victim / "run.json").read_text())
-    assert info["status"] == "finished" and info["timesteps"] == 1000
+    assert info["status"] == "finished" and info["timesteps"] == 600
     assert len(info["sessions"]) == 2 and info["sessions"][0]["end_timesteps"] >= 200  # resumed, not restarted
     assert info["sessions"][1]["argv"][1:3] == ["sweep", str(cfg)]  # the command that trained it
     assert all(sessions(run) == 1 for run in others)  # no finished trial was run again
