@@ -54,7 +54,7 @@ from biped.control.servo import SubstepHook, advance_integral
 from biped.errors import ConfigError
 from biped.robot import names
 from biped.robot.config import RobotConfig
-from biped.robot.geometry import leg_geometry
+from biped.robot.geometry import leg_geometry, sole_offset
 from biped.robot.mjcf import Mount
 from biped.robot.urdf import to_urdf
 from biped.sim.simulator import CONTACT_THRESHOLD_N, judge_fall
@@ -178,6 +178,7 @@ class BulletSimulator:
         self.link_ids = [link_of[n] for n in names.LINK_NAMES]
         self.foot_links = [link_of[names.foot_name(s)] for s in names.SIDES]
         self.sole_links = [link_of[names.sole_site(s)] for s in names.SIDES]
+        self._foot_rows = [self.link_ids.index(link) for link in self.foot_links]  # rows of _link_states()
         for link in self.foot_links:
             p.changeDynamics(self.body, link, lateralFriction=1.0, physicsClientId=c)
         # Bullet damps every multibody's velocities by default (0.04 /s, an air drag MuJoCo does not have)
@@ -409,7 +410,7 @@ class BulletSimulator:
         for k, box in enumerate(self._foot_boxes):
             s = self._link_states()[len(self.link_ids) + k]  # the sole frame has the foot's orientation
             rot = np.array(self._p.getMatrixFromQuaternion(s[5])).reshape(3, 3)
-            foot_origin = np.array(s[4]) - rot @ np.array([0.0, 0.0, -self.robot.dimensions.ankle_height])
+            foot_origin = np.array(s[4]) - rot @ sole_offset(self.robot)
             z = foot_origin[2] + (corners * box.half_size + box.center) @ rot[2]
             lowest = min(lowest, float(z.min()))
         return lowest
@@ -463,7 +464,7 @@ class BulletSimulator:
             points = np.array([pt[5] for pt in self._floor_contacts() if pt[3] == link and pt[9] > 0.0])
             if len(points) == 0:
                 continue
-            com, orn = np.array(states[1 + 3 * k + 2][0]), states[1 + 3 * k + 2][1]
+            com, orn = np.array(states[self._foot_rows[k]][0]), states[self._foot_rows[k]][1]
             rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
             local = rot.T @ (points.mean(axis=0) - com)  # Bullet wants the point in the link's inertial frame
             lin, ang = p.calculateJacobian(self.body, link, local.tolist(), q.tolist(), zeros, zeros, physicsClientId=c)
