@@ -63,6 +63,12 @@ class PIDGains:
     ki: NDArray[np.float64]
     kd: NDArray[np.float64]
 
+    def integral_limit(self, torque_limit: ArrayLike) -> NDArray[np.float64]:
+        """The anti-windup clamp of the error integral: the integral alone may never demand more than
+        ``torque_limit`` (0 where ``ki`` is 0)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.ki > 0, np.asarray(torque_limit, dtype=float) / self.ki, 0.0)
+
 
 class PIDController:
     """Vector PID over all joints. Call once per physics step of length ``dt``."""
@@ -103,8 +109,6 @@ class PIDController:
         # Conditional integration: freeze where the output saturates and the error pushes further into saturation.
         windup = ((u_trial > lim) & (e > 0)) | ((u_trial < -lim) & (e < 0))
         self.integral = np.where(windup, self.integral, trial)
-        # The integral alone may never demand more than the torque limit.
-        with np.errstate(divide="ignore", invalid="ignore"):
-            i_max = np.where(g.ki > 0, lim / g.ki, 0.0)
+        i_max = g.integral_limit(lim)
         self.integral = np.clip(self.integral, -i_max, i_max)
         return np.clip(u_pd + g.ki * self.integral, -lim, lim)

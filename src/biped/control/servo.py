@@ -51,8 +51,7 @@ class JointServos:
     def set_gains(self, gains: PIDGains) -> None:
         """New gains from the next command on (live tuning); the integral state is kept."""
         self.gains = gains
-        with np.errstate(divide="ignore", invalid="ignore"):
-            self._i_max = np.where(gains.ki > 0, self.limit / gains.ki, 0.0)
+        self._i_max = gains.integral_limit(self.limit)
         set_servo_gains(self.sim.model, gains.kp, gains.kd)
 
     def reset(self) -> None:
@@ -73,13 +72,9 @@ class JointServos:
         q_ref = np.asarray(q_ref, dtype=float)
         ff = None if tau_ff is None else np.asarray(tau_ff, dtype=float)
         e0 = q_ref - sim.joint_pos()
-        ctrl = g.kp * q_ref + g.ki * self.integral
         if qd_ref is not None:
             qd_ref = np.asarray(qd_ref, dtype=float)
-            ctrl += (g.kd + self.velocity_ff) * qd_ref
-        if ff is not None:
-            ctrl += ff
-        sim.data.ctrl[self._ids] = ctrl
+        sim.data.ctrl[self._ids] = reference_drive(g, self.velocity_ff, self.integral, q_ref, qd_ref, ff)
         if hook is None:
             sim.advance(n)
         else:
@@ -127,6 +122,24 @@ class JointServos:
         self, e0: NDArray[np.float64], e1: NDArray[np.float64], u_pd: NDArray[np.float64], duration: float
     ) -> None:
         self.integral = advance_integral(self.integral, e0, e1, u_pd, duration, self.gains.ki, self.limit, self._i_max)
+
+
+def reference_drive(
+    gains: PIDGains,
+    velocity_ff: NDArray[np.float64],
+    integral: NDArray[np.float64],
+    q_ref: NDArray[np.float64],
+    qd_ref: NDArray[np.float64] | None,
+    tau_ff: NDArray[np.float64] | None,
+) -> NDArray[np.float64]:
+    """The servo drive's reference part, ``kp·q_ref + ki·I + (kd + b)·q̇_ref + τ_ff`` (N·m; ``qd_ref`` and ``tau_ff``
+    None = 0): the PID torque is this minus ``kp·q + kd·q̇``, which each engine applies at its own step."""
+    ctrl = gains.kp * q_ref + gains.ki * integral
+    if qd_ref is not None:
+        ctrl += (gains.kd + velocity_ff) * qd_ref
+    if tau_ff is not None:
+        ctrl += tau_ff
+    return ctrl
 
 
 def advance_integral(

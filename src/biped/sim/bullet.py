@@ -50,7 +50,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from biped.control.pid import PIDGains
-from biped.control.servo import SubstepHook, advance_integral
+from biped.control.servo import SubstepHook, advance_integral, reference_drive
 from biped.errors import ConfigError
 from biped.robot import names
 from biped.robot.config import RobotConfig
@@ -492,8 +492,7 @@ class BulletServos:
     def set_gains(self, gains: PIDGains) -> None:
         self.gains = gains
         self._damping = gains.kd + self.back_emf  # the servo torque's slope against joint velocity
-        with np.errstate(divide="ignore", invalid="ignore"):
-            self._i_max = np.where(gains.ki > 0, self.limit / gains.ki, 0.0)
+        self._i_max = gains.integral_limit(self.limit)
 
     def reset(self) -> None:
         self.integral[:] = 0.0
@@ -504,11 +503,7 @@ class BulletServos:
         g, sim, h = self.gains, self.sim, TIMESTEP
         q_all, qd_all = sim._dofs()
         q, qd = q_all[3:], qd_all[3:]
-        ctrl = g.kp * q_ref + g.ki * self.integral
-        if qd_ref is not None:
-            ctrl = ctrl + (g.kd + self.velocity_ff) * qd_ref
-        if ff is not None:
-            ctrl = ctrl + ff
+        ctrl = reference_drive(g, self.velocity_ff, self.integral, q_ref, qd_ref, ff)
         # This step's accelerations with the velocity terms taken at the end of the step, the feet that touch the
         # floor held: (M + h·D) q̈ = τ₀ − c + Jᵀλ, J q̈ = 0 (the module's docstring).
         tau0 = ctrl - g.kp * q - self._damping * qd  # drive plus back-EMF at the current velocity, unclamped
