@@ -12,19 +12,19 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from biped.robot.config import RobotConfig, load_robot
 from biped.sim.simulator import Simulator
 
-#: Modules that keep pace with the wall clock (a rosmaster and ROS nodes at a real-time factor; a local Ray with a
-#: trial per core). ``make test`` runs the tests on two pytest-xdist workers, a module per worker at a time (its
-#: module fixtures built once); these modules share one group, so they run one after another, never beside each
-#: other, and they go first, since they take the longest.
-WALL_CLOCK_MODULES = ("test_ros_node", "test_ros_policy", "test_sweep")
+#: Modules that keep pace with the wall clock, by what they start: a rosmaster and ROS nodes at a real-time factor,
+#: or a local Ray with a trial per core. ``make test`` runs the tests on two pytest-xdist workers, one module per
+#: worker at a time (its module fixtures built once); the modules that start the same kind of thing share a group,
+#: so they never run beside each other, and these groups go first, since they take the longest.
+WALL_CLOCK_GROUPS = {"test_ros_node": "ros", "test_ros_policy": "ros", "test_sweep": "ray"}
 
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         module = item.path.stem
-        item.add_marker(pytest.mark.xdist_group("wall_clock" if module in WALL_CLOCK_MODULES else module))
-    items.sort(key=lambda item: item.path.stem not in WALL_CLOCK_MODULES)  # stable: the rest keep their order
+        item.add_marker(pytest.mark.xdist_group(WALL_CLOCK_GROUPS.get(module, module)))
+    items.sort(key=lambda item: item.path.stem not in WALL_CLOCK_GROUPS)  # stable: the rest keep their order
 
 
 @pytest.fixture(scope="session")

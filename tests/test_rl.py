@@ -109,6 +109,8 @@ def test_ddpg_smoke_train_save_reload_resume_evaluate(tmp_path: Path) -> None:
         assert list(z["timesteps"]) == [150, 300, 450]  # evaluations before the resume are kept
     info = json.loads((run / "run.json").read_text())
     assert info["timesteps"] == 500 and len(info["sessions"]) == 2
+    # the cores each session kept busy: training keeps one busy, give or take JAX's dispatch thread and the VM
+    assert all(0.3 < session["cores_busy"] <= 2.5 for session in info["sessions"])
 
     # evaluate
     summary, episodes, _ = evaluate(best_model_in(run), episodes=2, film_first=True)

@@ -111,6 +111,7 @@ class _RunLog:
             "versions": _versions(cfg.backend),
         }
         self.t0 = time.time() if started is None else started  # the session's wall time counts from here
+        self._cpu0 = (time.time(), time.process_time())  # for the cores it keeps busy from here on
         self.data["sessions"].append(
             {"started": datetime.now(UTC).isoformat(timespec="seconds"), "argv": sys.argv, "pid": os.getpid()}
         )
@@ -128,6 +129,8 @@ class _RunLog:
     def update(self, timesteps: int, status: str | None = None) -> None:
         s = self.data["sessions"][-1]
         s["wall_s"] = round(time.time() - self.t0, 1)
+        # the cores this session kept busy since its run log opened: CPU time of all the process's threads / wall
+        s["cores_busy"] = round((time.process_time() - self._cpu0[1]) / max(time.time() - self._cpu0[0], 1e-3), 2)
         s["end_timesteps"] = timesteps
         self.data["timesteps"] = timesteps
         self.data["wall_s_total"] = round(sum(x.get("wall_s", 0.0) for x in self.data["sessions"]), 1)
