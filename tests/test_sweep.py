@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from biped.errors import ConfigError
+from biped.rl.callbacks import list_checkpoints
 from biped.sweep.report import final_score, mean_curve
 from biped.sweep.spec import make_spec, parse_grid, parse_seeds
 from test_cli_rl import TINY_YAML, assert_one_line_error, run_cli
@@ -165,7 +166,9 @@ def test_sigterm_to_a_sweep_checkpoints_every_running_trial(tmp_path: Path) -> N
         text=True,
     )
     runs = [out / "seed=0", out / "seed=1"]
-    _wait_for(lambda: all((r / "checkpoints" / "replay_buffer_100.pkl").is_file() for r in runs), 240, "checkpoints")
+    # each trial has a whole checkpoint (any: the older buffers are deleted as new ones come, so a fixed step's
+    # buffer may be gone from one trial before the other reaches it)
+    _wait_for(lambda: all(list_checkpoints(r / "checkpoints") for r in runs), 240, "checkpoints")
     proc.send_signal(signal.SIGTERM)
     text, _ = proc.communicate(timeout=120)
     assert proc.returncode == 130, text
