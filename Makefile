@@ -28,7 +28,8 @@ $(STAMP): pyproject.toml | debs
 	@$(MAKE) --no-print-directory debs
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[dev]'
+	# --no-compile: no byte-compiling every file of torch, jax and ray at install; what is imported compiles on first use
+	$(BIN)/pip install -q --no-compile -e '.[dev]'
 	# Debian's ROS 1 is built for the system Python 3.11: append its dist-packages *after* the venv's own
 	# site-packages, so `import rospy` works and the venv's pinned numpy/yaml still win.
 	echo /usr/lib/python3/dist-packages > $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/zz_debian_ros.pth
