@@ -115,8 +115,12 @@ def test_a_sweep_survives_a_killed_worker_and_runs_each_trial_once(tmp_path: Pat
         text=True,
     )
     victim = out / "learning_rate=0.001_seed=1"  # in the first pair of trials (one per core)
-    # a checkpoint is complete when its model zip is there (written after the replay buffer)
-    _wait_for(lambda: (victim / "checkpoints" / "step_200.zip").is_file(), 240, "the first checkpoint")
+
+    def checkpointed() -> bool:  # the last thing a checkpoint writes: run.json's record of it
+        run = victim / "run.json"
+        return run.is_file() and json.loads(run.read_text())["sessions"][-1].get("end_timesteps", 0) >= 200
+
+    _wait_for(checkpointed, 240, "the first checkpoint")
     os.kill(json.loads((victim / "run.json").read_text())["sessions"][-1]["pid"], signal.SIGKILL)  # its Ray worker
     text, _ = proc.communicate(timeout=300)
     assert proc.returncode == 1, text
