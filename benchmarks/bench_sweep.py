@@ -35,8 +35,12 @@ def _sweep(config: Path, seeds: str, timesteps: int, sets: list[str], out: Path)
     for kv in sets:
         argv += ["--set", kv]
     t0 = time.perf_counter()
-    subprocess.run(argv, check=True, capture_output=True, text=True)
+    done = subprocess.run(argv, capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    if done.returncode != 0:  # a bad --set is biped sweep's own one-line error (exit 2): pass it on
+        lines = (done.stderr or done.stdout).strip().splitlines()
+        print(lines[-1] if lines else f"biped sweep exited with {done.returncode}", file=sys.stderr)
+        sys.exit(2 if done.returncode == 2 else 1)
     trials = json.loads((out / "sweep.json").read_text())["trials"]
     # each trial's own session: its wall time and the cores its Ray worker (all threads) kept busy while it trained
     runs = [json.loads((out / name / "run.json").read_text())["sessions"][-1] for name in trials]
