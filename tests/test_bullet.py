@@ -117,7 +117,10 @@ def test_the_spline_walk_runs_on_pybullet(robot: RobotConfig) -> None:
     [
         (["walk", "--engine", "pybullet", "--mount", "free", "--duration", "0.1"], "planar mount only"),
         (["walk", "--engine", "pybullet", "--terrain", "slope:5", "--duration", "0.1"], "flat floor only"),
-        (["eval", "models/walk.zip", "--engine", "pybullet", "--randomize"], "no mass or motor randomization"),
+        (
+            ["eval", "models/walk.zip", "--engine", "pybullet", "--randomize"],
+            "no mass, motor, payload or incline randomization",
+        ),
         (["walk", "--engine", "gazebo"], "invalid choice: 'gazebo'"),
     ],
 )
@@ -136,3 +139,9 @@ def test_what_the_pybullet_env_lacks_is_refused() -> None:
         BipedWalkEnv(action_mode="torque", engine="pybullet")
     with pytest.raises(ConfigError, match="engine must be one of mujoco, pybullet"):
         BipedWalkEnv(engine="gazebo")
+    from biped.envs.command_walk import BipedCommandWalkEnv
+
+    for block in ({"payload": {"low": 0.0, "high": 1.0}}, {"incline": {"low": -3.0, "high": 0.0}}):
+        task = {"command": {"low": 0.0, "high": 0.0, "levels": 1}, "randomization": block}
+        with pytest.raises(ConfigError, match="no payload or incline randomization"):
+            BipedCommandWalkEnv(task=task, episode_duration=4.5, engine="pybullet")

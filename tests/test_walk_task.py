@@ -137,20 +137,35 @@ def test_the_actor_sees_no_world_frame_quantity() -> None:
 
 
 def test_randomization_stays_in_range_is_applied_and_reported() -> None:
-    task = WalkTaskConfig.model_validate({"command": FEW_LEVELS, "reset_noise": 0.0})
+    extra = {"payload": {"low": 0.5, "high": 1.0}, "incline": {"low": -6.0, "high": 6.0}}
+    task = WalkTaskConfig.model_validate(
+        {
+            "command": FEW_LEVELS,
+            "reset_noise": 0.0,
+            "randomization": {**WalkTaskConfig().randomization.model_dump(), **extra},
+        }
+    )
     r = task.randomization
     env = BipedCommandWalkEnv(task=task, episode_duration=SHORT, friction_range=(0.5, 1.0))
     assert isinstance(env.masses, MassScaler) and isinstance(env.motors, MotorStrength)
     mass0 = env.masses.mass0.copy()
+    waist = list(env.masses.ids).index(env.masses.waist)
     stall = env.robot.effort_limit
-    seen_latency, pushes = set(), 0
+    seen_latency, pushes, inclines = set(), 0, []
     for seed in range(12):
         _, info = env.reset(seed=seed, options={"speed": V0})
         d = info["randomization"]
         assert 0.5 <= d["friction"] <= 1.0 and env.sim.friction == d["friction"]
         m = np.array(d["mass_scale"])
         assert np.all((r.mass_scale.low <= m) & (m <= r.mass_scale.high))
-        np.testing.assert_allclose(mj(env).model.body_mass[env.masses.ids], mass0 * m)
+        assert 0.5 <= d["payload_kg"] <= 1.0
+        added = np.zeros(len(m))
+        added[waist] = d["payload_kg"]
+        np.testing.assert_allclose(mj(env).model.body_mass[env.masses.ids], mass0 * m + added)
+        assert -6.0 <= d["incline_deg"] <= 6.0
+        inclines.append(d["incline_deg"])
+        a = math.radians(d["incline_deg"])  # uphill: gravity pulls back along the floor
+        np.testing.assert_allclose(mj(env).model.opt.gravity, [-9.81 * math.sin(a), 0.0, -9.81 * math.cos(a)])
         s = np.array(d["motor_strength"])
         assert np.all((r.motor_strength.low <= s) & (s <= r.motor_strength.high))
         np.testing.assert_allclose(mj(env).model.jnt_actfrcrange[env.motors.joints, 1], stall * s)
@@ -163,6 +178,7 @@ def test_randomization_stays_in_range_is_applied_and_reported() -> None:
             pushes += 1
         assert d["command_mps"] == V0
     assert len(seen_latency) > 1 and pushes == 12 * r.push.per_episode
+    assert min(inclines) < 0 < max(inclines)
     # training draws the command from the levels
     commands = {env.reset(seed=s)[1]["command_mps"] for s in range(30)}
     assert commands == {0.0, V0} == set(env.speeds)
@@ -230,6 +246,32 @@ def test_a_push_is_the_configured_impulse(robot: RobotConfig) -> None:
     pushes = draw_pushes(np.random.default_rng(0), 50, (2.0, 10.0), (1.0, 2.0), 0.1)
     assert all(2.0 <= p.t0 <= 10.0 and 1.0 <= abs(p.impulse) <= 2.0 for p in pushes)
     assert {np.sign(p.impulse) for p in pushes} == {-1.0, 1.0}
+
+
+@pytest.mark.parametrize("deg", [-5.0, 5.0])
+def test_an_incline_tilts_gravity_and_the_imu_is_referred_to_it(deg: float) -> None:
+    """On the inclined floor the standing robot's accelerometer, turned by the IMU orientation the actor sees, points
+    straight up (as on a real slope); turned by MuJoCo's floor-frame orientation it leans by the incline."""
+    from scipy.spatial.transform import Rotation
+
+    task = nominal_task(randomization={**NO_RANDOMIZATION.model_dump(), "incline": {"low": deg, "high": deg}})
+    env = make(task, friction_range=(1.0, 1.0))
+    obs, info = env.reset(seed=0, options={"speed": V0})
+    assert info["randomization"]["incline_deg"] == deg
+    g = mj(env).model.opt.gravity
+    assert math.degrees(math.atan2(-g[0], -g[2])) == pytest.approx(deg) and np.linalg.norm(g) == pytest.approx(9.81)
+    quat = slice(12, 16)  # joint_pos, joint_vel, then imu_quat
+    seen, floor = [], []
+    for _ in range(25):  # 0.5 s of the standing start
+        obs, *_ = env.step(ZERO)
+        accel = env.sim.imu()["accel"]
+        w, x, y, z = obs[quat]
+        seen.append(Rotation.from_quat([x, y, z, w]).apply(accel))
+        w, x, y, z = env.sim.imu()["quat"]
+        floor.append(Rotation.from_quat([x, y, z, w]).apply(accel))
+    lean = [math.degrees(math.atan2(v[0], v[2])) for v in (np.mean(seen, 0), np.mean(floor, 0))]
+    assert abs(lean[0]) < 1.0  # referred to gravity: vertical
+    assert lean[1] == pytest.approx(deg, abs=1.0)  # in the floor's frame: gravity leans by the incline
 
 
 def test_weaker_motors_give_less_torque(robot: RobotConfig) -> None:
@@ -354,6 +396,8 @@ def _fine_tune_starts_from_the_weights(tmp_path: Path, source: Path, capsys: pyt
         ({"command": {"low": -0.1, "high": 0.5, "levels": 3}}, "command.low"),
         ({"action": {"mode": "residual", "bound": [0.3, 5.0, 0.3]}}, "bound of the knee"),
         ({"observation": ["joint_pos", "lidar"]}, "unknown observation 'lidar'"),
+        ({"randomization": {"incline": {"low": -20.0, "high": 5.0}}}, "incline must lie in [-15, 15] degrees"),
+        ({"randomization": {"payload": {"low": -1.0, "high": 1.0}}}, "payload must lie in [0, 5] kg"),
     ],
 )
 def test_bad_walking_config_is_one_line_and_exit_2(

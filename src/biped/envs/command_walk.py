@@ -15,10 +15,19 @@ from numpy.typing import NDArray
 from biped.control.hybrid import SENSOR_BLOCKS, HybridController, Readings, joint_bounds
 from biped.control.pid import GainsConfig
 from biped.envs.biped_walk import BipedWalkEnv
-from biped.envs.perturbations import MassScaler, MotorStrength, NominalOnly, PushApplier, draw_pushes
+from biped.envs.perturbations import (
+    Incline,
+    Level,
+    MassScaler,
+    MotorStrength,
+    NominalOnly,
+    PushApplier,
+    draw_pushes,
+)
 from biped.envs.randomization import PAPER_FRICTION, FrictionRange
 from biped.envs.walk_config import WalkTaskConfig
 from biped.envs.walk_rewards import WALK_TERM_KEYS, eq4_weights, walk_terms, walk_total
+from biped.errors import ConfigError
 from biped.gait.library import SampledGait, gait_params_for_speed, sampled_gait
 from biped.gait.params import GaitParams, load_gait
 from biped.robot import names
@@ -89,8 +98,9 @@ class BipedCommandWalkEnv(BipedWalkEnv):
     :mod:`biped.envs.walk_rewards`, each term in ``info``.
 
     ## Randomization
-    Per episode, inside the configured ranges and reported in ``info``: floor friction, each link's mass scale,
-    each servo's strength, the latency, and the pushes (times and impulses); sensor noise every step.
+    Per episode, inside the configured ranges and reported in ``info``: floor friction, each link's mass scale, a
+    payload on the waist, each servo's strength, the floor's incline (gravity tilted, :class:`Incline`; the IMU's
+    orientation is referred to gravity), the latency, and the pushes (times and impulses); sensor noise every step.
 
     ## Episode end
     As the paper's task: a fall or a non-finite state terminates, ``episode_duration`` truncates.
@@ -141,11 +151,19 @@ class BipedCommandWalkEnv(BipedWalkEnv):
             )
         self.masses: MassScaler | NominalOnly
         self.motors: MotorStrength | NominalOnly
+        self.incline: Incline | Level
         if isinstance(self.sim, Simulator):
             self.masses, self.motors = MassScaler(self.sim.model, self.sim.data), MotorStrength(self.sim.model)
+            self.incline = Incline(self.sim.model)
         else:
             self.masses = NominalOnly("link-mass", len(names.LINK_NAMES), self.engine)
             self.motors = NominalOnly("motor-strength", names.N_JOINTS, self.engine)
+            self.incline = Level(self.engine)
+            r = self.task.randomization
+            if r.payload.high > 0 or r.incline.low != 0 or r.incline.high != 0:
+                raise ConfigError(
+                    f"the {self.engine} engine has no payload or incline randomization (their ranges must be [0, 0])"
+                )
         self.pusher = PushApplier(self.sim)
         self.obs_names = self.task.observation
         self.n_actions = self.task.action.size
@@ -197,7 +215,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         read = {
             "joint_pos": sim.joint_pos(),
             "joint_vel": sim.joint_vel(),
-            "imu_quat": imu["quat"],
+            "imu_quat": self.incline.gravity_frame_quat(imu["quat"]),
             "imu_gyro": imu["gyro"],
             "imu_accel": imu["accel"],
             "foot_touch": (sim.foot_forces() > CONTACT_THRESHOLD_N).astype(float),
@@ -222,8 +240,13 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         self.sim.set_friction(self.friction)
         mass = rng.uniform(r.mass_scale.low, r.mass_scale.high, len(self.masses.ids))
         motor = rng.uniform(r.motor_strength.low, r.motor_strength.high, names.N_JOINTS)
-        self.masses.apply(mass)
+        # drawn only from a range (so that a task without them keeps every other draw of a seed as it was)
+        payload, incline = (
+            float(rng.uniform(v.low, v.high)) if v.high > v.low else v.low for v in (r.payload, r.incline)
+        )
+        self.masses.apply(mass, payload)
         self.motors.apply(motor, self.servos.gains.kp, self.servos.gains.kd)
+        self.incline.apply(incline)
         latency = float(rng.uniform(r.latency.low, r.latency.high))
         self._latency_steps = min(self.frame_skip, round(latency / self.sim.dt))
         t0, t1 = self.gait.t_start, self.gait.t_stop - PUSH_MARGIN
@@ -237,6 +260,8 @@ class BipedCommandWalkEnv(BipedWalkEnv):
             "command_mps": self.command,
             "friction": self.friction,
             "mass_scale": mass.tolist(),
+            "payload_kg": payload,
+            "incline_deg": incline,
             "motor_strength": motor.tolist(),
             "latency_s": self._latency_steps * self.sim.dt,
             "pushes": [(p.t0, p.impulse) for p in pushes],

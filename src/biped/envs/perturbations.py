@@ -1,5 +1,6 @@
-"""Perturbations of the robot and its world, applied to a compiled model between episodes: link masses, motor
-strength, and pushes on the waist. The envs draw them; evaluation and robustness tests set them directly.
+"""Perturbations of the robot and its world, applied to a compiled model between episodes: link masses (and a
+payload), motor strength, the floor's incline, and pushes on the waist. The envs draw them; evaluation and
+robustness tests set them directly.
 
 Each changer keeps the nominal values it started from, so a draw never compounds on the last one.
 """
@@ -82,6 +83,49 @@ class NominalOnly:
     def apply(self, factors: NDArray[np.float64], *_: object) -> None:
         if not np.all(np.asarray(factors) == 1.0):
             raise ConfigError(f"the {self.engine} engine has no {self.what} randomization (its range must be [1, 1])")
+
+
+class Incline:
+    """Tilts the floor by ``deg`` degrees in the sagittal plane (+ uphill along +x) by turning gravity the other way:
+    on a uniform incline, a flat floor under tilted gravity is the same physics, and no model is rebuilt. MuJoCo's
+    world frame then stays the floor's: the env refers the IMU's orientation to gravity
+    (:meth:`gravity_frame_quat`), as a real IMU reports it; its gyro and accelerometer (which feels the tilted
+    gravity) need no change."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        self.g = float(np.linalg.norm(model.opt.gravity))
+        self.deg = 0.0
+
+    def apply(self, deg: float) -> None:
+        a = np.radians(deg)
+        self.model.opt.gravity[:] = (-self.g * np.sin(a), 0.0, -self.g * np.cos(a))
+        self.deg = float(deg)
+
+    def gravity_frame_quat(self, quat: NDArray[np.float64]) -> NDArray[np.float64]:
+        """An orientation ``(w, x, y, z)`` in the floor's frame, referred to a gravity-aligned frame (the floor's
+        frame is that frame pitched by ``-deg`` about y: an uphill's floor axis points up)."""
+        if self.deg == 0.0:
+            return quat
+        h = -0.5 * np.radians(self.deg)
+        out = np.empty(4)
+        mujoco.mju_mulQuat(out, np.array([np.cos(h), 0.0, np.sin(h), 0.0]), np.asarray(quat, dtype=float))
+        return out
+
+
+class Level:
+    """Stands in for :class:`Incline` on an engine without it (PyBullet): it takes 0° and refuses any other."""
+
+    def __init__(self, engine: str) -> None:
+        self.engine = engine
+        self.deg = 0.0
+
+    def apply(self, deg: float) -> None:
+        if deg != 0.0:
+            raise ConfigError(f"the {self.engine} engine has no incline randomization (its range must be [0, 0])")
+
+    def gravity_frame_quat(self, quat: NDArray[np.float64]) -> NDArray[np.float64]:
+        return quat
 
 
 @dataclass(frozen=True)

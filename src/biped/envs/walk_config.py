@@ -147,6 +147,8 @@ class RandomizationConfig(StrictModel):
     latency: RangeModel = RangeModel(low=0.0, high=0.02)  # s before a new action reaches the servos (≤ 1 step)
     noise: NoiseConfig = NoiseConfig()
     push: PushConfig = PushConfig()
+    payload: RangeModel = RangeModel(low=0.0, high=0.0)  # kg, a point mass on the waist (the robot is 3.9 kg)
+    incline: RangeModel = RangeModel(low=0.0, high=0.0)  # degrees, the floor's slope along x (+ uphill)
 
     @model_validator(mode="after")
     def _ranges(self) -> RandomizationConfig:
@@ -156,6 +158,10 @@ class RandomizationConfig(StrictModel):
                 raise ValueError(f"{name} must lie in [0.1, 10] (got {r.low}..{r.high})")
         if self.latency.low < 0:
             raise ValueError(f"latency.low must be >= 0 s (got {self.latency.low})")
+        if not 0.0 <= self.payload.low <= self.payload.high <= 5.0:
+            raise ValueError(f"payload must lie in [0, 5] kg (got {self.payload.low}..{self.payload.high})")
+        if not -15.0 <= self.incline.low <= self.incline.high <= 15.0:
+            raise ValueError(f"incline must lie in [-15, 15] degrees (got {self.incline.low}..{self.incline.high})")
         return self
 
 

@@ -178,7 +178,7 @@ def evaluate(
         env_kwargs["robot"] = robot
     if engine != "mujoco":
         if randomize:
-            raise ConfigError(f"--randomize: the {engine} engine has no mass or motor randomization")
+            raise ConfigError(f"--randomize: the {engine} engine has no mass, motor, payload or incline randomization")
         env_kwargs["engine"] = engine
     env = make_task_env(env_kwargs).unwrapped
     assert isinstance(env, BipedWalkEnv)
