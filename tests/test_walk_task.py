@@ -445,3 +445,15 @@ def test_wall_time_curves_of_several_runs(tmp_path: Path, capsys: pytest.Capture
     np.savez(tmp_path / "walk_s0" / "eval" / "evaluations.npz", timesteps=[1], results=[[1.0]], ep_lengths=[[1]])
     code, _, err = run_cli(["curve", "--wall-time", runs[0], "--out", str(png)], capsys)
     assert_one_line_error(code, err, "no wall time")
+
+
+def test_the_incline_experiment_is_the_walking_task_plus_payload_and_incline() -> None:
+    from biped.paths import CONFIG_DIR
+    from biped.rl.config import load_train_config
+
+    walk, incline = (load_train_config(CONFIG_DIR / f"{n}.yaml").model_dump() for n in ("walk", "walk_incline"))
+    r0, r1 = walk["env"]["task"]["randomization"], incline["env"]["task"]["randomization"]
+    zero = {"low": 0.0, "high": 0.0}
+    assert (r0.pop("payload"), r0.pop("incline")) == (zero, zero)
+    assert (r1.pop("payload"), r1.pop("incline")) == ({"low": 0.0, "high": 1.0}, {"low": -6.0, "high": 6.0})
+    assert incline == walk  # nothing else differs
