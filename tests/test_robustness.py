@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -63,9 +64,16 @@ def test_a_small_suite_writes_its_table_and_repeats_it_with_the_same_seed(
     assert heavy[0]["per_episode"][0]["energy_j"] > 0
     assert (tmp_path / "a" / "robustness.png").stat().st_size > 10_000
     assert "Where each controller starts to fall" in out
+    # the same on one process, with the policy given as a run folder named walk (its best model is walk.zip)
+    run = tmp_path / "runs" / "walk"
+    (run / "eval").mkdir(parents=True)
+    shutil.copy(MODELS_DIR / "walk.zip", run / "eval" / "best_model.zip")
+    argv[4] = str(run)
     code, _, err = run_cli([*argv, "--workers", "1", "--out", str(tmp_path / "b")], capsys)
     assert code == 0, err
     assert (tmp_path / "a" / "robustness.csv").read_text() == (tmp_path / "b" / "robustness.csv").read_text()
+    setup = json.loads((tmp_path / "b" / "robustness.json").read_text())["setup"]
+    assert setup["controllers"]["walk"] == str(run / "eval" / "best_model.zip")
 
 
 def test_breaking_level_is_the_mildest_level_with_a_fall() -> None:
@@ -76,6 +84,16 @@ def test_breaking_level_is_the_mildest_level_with_a_fall() -> None:
     assert breaking_levels(cells, ["x"])["push"]["x"] == "2 N·s (1/2 survived)"
     cells = [dict(c, survived=2) for c in cells]
     assert breaking_levels(cells, ["x"])["push"]["x"] == "none up to 3 N·s"
+
+
+def test_two_controllers_of_one_name_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    given = []
+    for run in ("s0", "s1"):  # two runs' best models: both files are best_model.zip
+        (tmp_path / run).mkdir()
+        given += ["--controller", str(shutil.copy(MODELS_DIR / "walk.zip", tmp_path / run / "best_model.zip"))]
+    code, _, err = run_cli(["robustness", *given, "--out", str(tmp_path / "r")], capsys)
+    assert_one_line_error(code, err, "two controllers would be named 'best_model'")
+    assert not (tmp_path / "r").exists()
 
 
 @pytest.mark.parametrize(

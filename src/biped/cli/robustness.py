@@ -22,9 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--controller",
         action="append",
-        metavar="spline|MODEL",
-        help="'spline' (the spline + PID walk alone) or a policy zip; repeatable (default: spline and every "
-        "shipped policy in models/)",
+        metavar="spline|MODEL|RUN",
+        help="'spline' (the spline + PID walk alone), a policy zip (named after its file) or a run folder (its best "
+        "model, named after the folder); repeatable (default: spline and every shipped policy in models/)",
     )
     p.add_argument("--episodes", type=positive_int("--episodes"), default=6, metavar="N", help="per cell")
     p.add_argument("--families", metavar="A,B", help="only these families (default: all)")
@@ -40,13 +40,21 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _controllers(given: list[str] | None) -> list[str]:
     from biped.rl.algos import read_model_info
+    from biped.robustness.runner import controller_name, policy_file
 
     chosen = given or [SPLINE, *sorted(str(p) for p in MODELS_DIR.glob("*.zip"))]
     for c in chosen:
         if c != SPLINE:
-            read_model_info(c)  # a clear one-line error for a missing or foreign file, before any work
+            read_model_info(policy_file(c))  # a clear one-line error for a missing or foreign file, before any work
     if len(set(chosen)) != len(chosen):
         raise ConfigError("--controller: each controller once")
+    names = [controller_name(c) for c in chosen]
+    for name in names:
+        if names.count(name) > 1:
+            raise ConfigError(
+                f"--controller: two controllers would be named {name!r} (a run folder is named after itself, a zip "
+                "after its file): rename one"
+            )
     return chosen
 
 
@@ -59,7 +67,7 @@ def _robustness(args: argparse.Namespace) -> int:
     from biped.io import atomic_write_text, write_json
     from biped.robustness.conditions import grid
     from biped.robustness.report import markdown, plot_heatmap, write_csv
-    from biped.robustness.runner import Task, controller_name, run_grid, summarize_cell
+    from biped.robustness.runner import Task, controller_name, policy_file, run_grid, summarize_cell
 
     controllers = _controllers(args.controller)
     conditions = grid(args.families.split(",") if args.families else None)
@@ -94,7 +102,7 @@ def _robustness(args: argparse.Namespace) -> int:
                 }
             )
     setup = {
-        "controllers": dict(zip(names, controllers, strict=True)),
+        "controllers": {n: c if c == SPLINE else str(policy_file(c)) for n, c in zip(names, controllers, strict=True)},
         "episodes": args.episodes,
         "duration_s": args.duration,
         "seed": args.seed,

@@ -33,7 +33,7 @@ MIN_DISTANCE_M = 0.5
 
 @dataclass(frozen=True)
 class Task:
-    controller: str  # "spline" or a policy zip's path
+    controller: str  # "spline", a policy zip's path or a run folder
     condition: Condition
     cell: int  # the condition's index in the grid (seeds the episodes)
     episodes: int
@@ -42,14 +42,26 @@ class Task:
 
 
 def controller_name(controller: str) -> str:
-    return SPLINE if controller == SPLINE else Path(controller).stem
+    """How a controller is named in the tables: ``spline``, a run folder's name, or a policy zip's file name."""
+    if controller == SPLINE:
+        return SPLINE
+    p = Path(controller)
+    return p.name if p.is_dir() else p.stem
+
+
+def policy_file(controller: str) -> Path:
+    """The zip a policy controller runs: the zip itself, or a run folder's best model (:func:`best_model_in`)."""
+    from biped.rl.train import best_model_in
+
+    p = Path(controller)
+    return best_model_in(p) if p.is_dir() else p
 
 
 @lru_cache(maxsize=8)
-def _policy(path: str) -> tuple[Any, dict[str, Any]]:
+def _policy(controller: str) -> tuple[Any, dict[str, Any]]:
     from biped.rl.algos import load_policy
 
-    return load_policy(path)
+    return load_policy(policy_file(controller))
 
 
 def _env_and_actor(task: Task) -> tuple[Any, Any]:
