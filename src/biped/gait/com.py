@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.polynomial.polynomial import polyval
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import lsq_linear
 
@@ -80,15 +81,10 @@ class PeriodicCoM:
         """``(x, xd, xdd)`` at times ``t``."""
         ta = np.asarray(t, dtype=float)
         w = 2.0 * np.pi * np.arange(self.coef.size) / self.period
-        # the three series as polynomials in z = exp(i·w0·t), by Horner's rule: one complex exp per instant
-        # instead of one per instant and harmonic (8 times faster for a 20-s reference at 2 ms)
-        coefs = np.stack([self.coef, 1j * w * self.coef, -(w**2) * self.coef])[:, :, None]  # (3, K, 1)
-        z = np.exp(1j * (2.0 * np.pi / self.period) * ta.ravel())
-        acc = np.repeat(coefs[:, -1], z.size, axis=1)
-        for c in coefs[:, -2::-1].transpose(1, 0, 2):
-            acc *= z
-            acc += c
-        x, xd, xdd = (a.real.reshape(ta.shape)[()] for a in acc)  # [()]: a scalar for a scalar t
+        # the three series as polynomials in z = exp(i·w0·t) (numpy's polyval, Horner's rule): one complex exp per
+        # instant instead of one per instant and harmonic
+        z = np.exp(1j * (2.0 * np.pi / self.period) * ta)
+        x, xd, xdd = polyval(z, np.stack([self.coef, 1j * w * self.coef, -(w**2) * self.coef], axis=1)).real
         return x + self.speed * ta, xd + self.speed, xdd
 
 
