@@ -96,20 +96,21 @@ class Incline:
         self.model = model
         self.g = float(np.linalg.norm(model.opt.gravity))
         self.deg = 0.0
+        self.floor_quat = np.array([1.0, 0.0, 0.0, 0.0])  # the floor's frame in the gravity-aligned one
 
     def apply(self, deg: float) -> None:
         a = np.radians(deg)
         self.model.opt.gravity[:] = (-self.g * np.sin(a), 0.0, -self.g * np.cos(a))
         self.deg = float(deg)
+        # the floor's frame is the gravity-aligned one pitched by -deg about y (an uphill's floor axis points up)
+        self.floor_quat = np.array([np.cos(-0.5 * a), 0.0, np.sin(-0.5 * a), 0.0])
 
     def gravity_frame_quat(self, quat: NDArray[np.float64]) -> NDArray[np.float64]:
-        """An orientation ``(w, x, y, z)`` in the floor's frame, referred to a gravity-aligned frame (the floor's
-        frame is that frame pitched by ``-deg`` about y: an uphill's floor axis points up)."""
+        """An orientation ``(w, x, y, z)`` in the floor's frame, referred to a gravity-aligned frame."""
         if self.deg == 0.0:
             return quat
-        h = -0.5 * np.radians(self.deg)
         out = np.empty(4)
-        mujoco.mju_mulQuat(out, np.array([np.cos(h), 0.0, np.sin(h), 0.0]), np.asarray(quat, dtype=float))
+        mujoco.mju_mulQuat(out, self.floor_quat, np.asarray(quat, dtype=float))
         return out
 
 
