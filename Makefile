@@ -11,6 +11,11 @@ DEB_PACKAGES := python3-rospy python3-rosmaster python3-roslaunch python3-dynami
 	ros-robot-state-publisher liburdfdom-tools ffmpeg libegl1 libegl-mesa0 libgl1-mesa-dri
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 export MUJOCO_GL ?= egl
+# The environment may set PYTHONDONTWRITEBYTECODE (this machine's does). The install does not byte-compile
+# (--no-compile, below), so no bytecode would ever be cached, and every process of the tests (pytest workers, CLI
+# subprocesses, Ray workers, ROS nodes) would compile torch, JAX and SB3 from source again: `import torch` took 9.4 s
+# here instead of 3.5 s. make's commands let Python cache the bytecode of what they import, once.
+unexport PYTHONDONTWRITEBYTECODE
 DEMO_OUT ?= runs/demo
 
 .PHONY: install debs demo test lint typecheck pytest bench clean
