@@ -59,9 +59,11 @@ def test_the_policy_walks_the_robot_over_ros(tmp_path: Path) -> None:
             elif conn.topic == "/biped_sim/command":
                 commands.append(ns * 1e-9)
     w = np.array(waist)
+    # the node's own output (output="screen"): rosout.log may lose its last lines, since the launch stops the rosout
+    # node as soon as the policy node (required) exits
     rosout = "\n".join(p.read_text() for p in (tmp_path / "ros" / "log").rglob("rosout.log"))
-    done = re.search(r"walk done: (\d+) control steps acted, (\d+) on stale input", rosout)
-    assert done is not None, rosout[-3000:]
+    done = re.search(r"walk done: (\d+) control steps acted, (\d+) on stale input", log)
+    assert done is not None, log[-3000:] + rosout[-3000:]
     # 10 s of gait at 20 ms per step; the policy's clock-pace action makes it a few steps more or fewer
     assert 450 <= int(done[1]) <= 550 and done[2] == "0"
     assert len(commands) >= 450
