@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
+import yaml
 
 from biped.cli.main import main
 
@@ -40,8 +41,11 @@ def test_train_then_eval(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text(TINY_YAML)
     run = tmp_path / "run"
-    code, out, _ = run_cli(["train", "--config", str(cfg), "--seed", "3", "--out", str(run), "--no-progress"], capsys)
+    argv = ["train", "--config", str(cfg), "--seed", "3", "--set", "hyper.net_arch=[24, 24]", "--set", "hyper.tau=1e-2"]
+    code, out, _ = run_cli([*argv, "--out", str(run), "--no-progress"], capsys)
     assert code == 0 and "step_200.zip" in out
+    saved = yaml.safe_load((run / "config.yaml").read_text())  # the run keeps the config it trained with
+    assert saved["hyper"]["net_arch"] == [24, 24] and saved["hyper"]["tau"] == 0.01 and saved["seed"] == 3
     code, out, _ = run_cli(["train", "--resume", str(run), "--timesteps", "300", "--no-progress"], capsys)
     assert code == 0 and "step_300.zip" in out
     ev = tmp_path / "eval"
@@ -79,6 +83,10 @@ def test_train_then_eval(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
         (["train"], "--out DIR is required"),
         (["train", "--resume", "NOPE"], "not a run folder"),
         (["train", "--resume", "X", "--algo", "td3"], "--resume DIR takes its config"),
+        (["train", "--resume", "X", "--set", "seed=1"], "--resume DIR takes its config"),
+        (["train", "--set", "hyper.nope=1", "--out", "X"], "--set hyper.nope: unknown config key (keys of hyper:"),
+        (["train", "--set", "hyper.batch_size=0", "--out", "X"], "hyper.batch_size"),
+        (["train", "--set", "hyper", "--out", "X"], "--set: 'hyper' must be KEY=VALUE"),
         (["eval", "NOPE.zip", "--out", "X"], "no such run folder or model file"),
         (["eval", "JUNK", "--out", "X"], "not a Stable-Baselines3 model zip"),
         (["eval", "JUNK", "--friction", "2:1", "--out", "X"], "--friction"),

@@ -36,6 +36,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_robot_arg(p, "the config's env.robot, else configs/robot.yaml")
     p.add_argument("--timesteps", type=positive_int("--timesteps"), metavar="N", help="total env steps")
     p.add_argument("--seed", type=int, metavar="S", help="random seed (default: the config's)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config key (dotted, e.g. hyper.ppo.log_std_init=-1; the value is YAML); repeatable",
+    )
     p.add_argument("--out", type=Path, metavar="DIR", help="run folder to create")
     p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its newest checkpoint")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -48,7 +55,7 @@ def _train(args: argparse.Namespace) -> int:
 
     if args.resume is not None:
         given = (args.out, args.config, args.algo, args.seed, args.backend, args.envs, args.vec_env, args.robot)
-        if any(a is not None for a in given):
+        if any(a is not None for a in given) or args.set:
             raise ConfigError("--resume DIR takes its config from DIR; give only --timesteps with it")
         path = resume(args.resume, timesteps=args.timesteps, progress=not args.no_progress, started=args.started)
     else:
@@ -59,6 +66,7 @@ def _train(args: argparse.Namespace) -> int:
         cfg = config_for(
             args.algo,
             args.config,
+            args.set,
             timesteps=args.timesteps,
             seed=args.seed,
             backend=args.backend,

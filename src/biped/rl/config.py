@@ -6,6 +6,7 @@ resumable) from its folder alone.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -37,6 +38,9 @@ DEFAULT_CONFIGS: dict[Algo, Path] = {
     "sac": CONFIG_DIR / "sac.yaml",
     "ppo": CONFIG_DIR / "walk.yaml",
 }
+
+#: Fields whose value is a free mapping (any sub-key may be set by ``--set``).
+FREE_MAPPINGS = ("hyper.extra",)
 
 PosFloat = Annotated[float, Field(gt=0.0)]
 NonNegFloat = Annotated[float, Field(ge=0.0)]
@@ -230,8 +234,9 @@ def load_train_config(path: str | Path) -> TrainConfig:
     return load_yaml(TrainConfig, path)
 
 
-def config_for(algo: str | None, path: str | Path | None, **overrides: Any) -> TrainConfig:
-    """The config of a run: ``path`` (or ``algo``'s default file), with ``algo`` and any non-None overrides applied."""
+def config_for(algo: str | None, path: str | Path | None, sets: Sequence[str] = (), **overrides: Any) -> TrainConfig:
+    """The config of a run: ``path`` (or ``algo``'s default file), with ``algo``, any non-None overrides and the
+    ``--set KEY=VALUE`` items of ``sets`` (dotted keys of the config, YAML values) applied."""
     if algo is not None and algo not in ALGOS:
         raise ConfigError(f"--algo must be one of {', '.join(ALGOS)} (got {algo!r})")
     backend = overrides.get("backend")
@@ -247,8 +252,67 @@ def config_for(algo: str | None, path: str | Path | None, **overrides: Any) -> T
     if algo is not None:
         data["algo"] = algo
     data.update({k: v for k, v in overrides.items() if v is not None})
-    return validate(TrainConfig, data, str(path))
+    for key, value in parse_sets(sets).items():
+        set_key(data, key, value, "--set")
+    return validate(TrainConfig, data, f"{path} with --set" if sets else str(path))
 
 
 def save_config(cfg: TrainConfig, path: str | Path) -> Path:
     return atomic_write_text(path, yaml.safe_dump(cfg.model_dump(), sort_keys=False))
+
+
+# ------------------------------------------------------------------ --set KEY=VALUE (biped train, biped sweep)
+def parse_value(text: str, flag: str, key: str) -> Any:
+    """The value of ``KEY=VALUE`` read as YAML (a number YAML 1.1 reads as text, ``1e-3``, as a number)."""
+    try:
+        value = yaml.safe_load(text) if text.strip() else None
+    except yaml.YAMLError:
+        raise ConfigError(f"{flag} {key}: {text!r} is not a YAML value") from None
+    if isinstance(value, str):  # YAML 1.1 reads 1e-3 as text; a number is meant
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
+def split_assignment(item: str, flag: str) -> tuple[str, str]:
+    """``KEY=VALUE`` as (key, value text); one line naming ``flag`` when it is not of that form."""
+    key, sep, value = item.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"{flag}: {item!r} must be KEY=VALUE (e.g. hyper.learning_rate=0.001)")
+    return key, value
+
+
+def parse_sets(items: Sequence[str]) -> dict[str, Any]:
+    """``--set KEY=VALUE`` items, each value read as YAML (``0.001``, ``null``, ``[64, 64]``, ``true``)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, value = split_assignment(item, "--set")
+        if key in out:
+            raise ConfigError(f"--set: {key} is given twice")
+        out[key] = parse_value(value, "--set", key)
+    return out
+
+
+def set_key(data: dict[str, Any], key: str, value: Any, flag: str, reserved: dict[str, str] | None = None) -> None:
+    """Set the dotted ``key`` in a config dump, refusing keys the config does not have and the ``reserved`` ones
+    (key: why)."""
+    if reserved and key in reserved:
+        raise ConfigError(f"{flag} {key}: {reserved[key]}")
+    parts = key.split(".")
+    node: Any = data
+    for i, part in enumerate(parts):
+        here = ".".join(parts[: i + 1])
+        free = any(here.startswith(f + ".") for f in FREE_MAPPINGS)
+        if not isinstance(node, dict) or (part not in node and not free):
+            where = ".".join(parts[:i]) or "the config"
+            known = ", ".join(sorted(node)) if isinstance(node, dict) else f"{where} is not a mapping"
+            raise ConfigError(f"{flag} {key}: unknown config key (keys of {where}: {known})")
+        if i == len(parts) - 1:
+            node[part] = value
+        else:
+            if node[part] is None:
+                raise ConfigError(f"{flag} {key}: {here} is not set in this config, so it has no keys to set")
+            node = node[part]

@@ -15,16 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from biped.configio import validate
 from biped.errors import ConfigError
-from biped.rl.config import TrainConfig, config_for
+from biped.rl.config import TrainConfig, config_for, parse_sets, parse_value, set_key, split_assignment
 
 #: Keys a sweep sets itself (``--seeds``) and so may not be given to ``--set``/``--grid``.
-RESERVED_KEYS = ("seed",)
-#: Fields whose value is a free mapping (any sub-key may be set).
-FREE_MAPPINGS = ("hyper.extra",)
+RESERVED_KEYS = {"seed": "the sweep sets the seed itself; use --seeds"}
 #: At most this many seeds in one ``--seeds`` range.
 MAX_SEEDS = 1000
 
@@ -65,71 +61,18 @@ def _split_top_level(text: str) -> list[str]:
     return parts
 
 
-def _parse_value(text: str, flag: str, key: str) -> Any:
-    try:
-        value = yaml.safe_load(text) if text.strip() else None
-    except yaml.YAMLError:
-        raise ConfigError(f"{flag} {key}: {text!r} is not a YAML value") from None
-    if isinstance(value, str):  # YAML 1.1 reads 1e-3 as text; a number is meant
-        try:
-            return float(value)
-        except ValueError:
-            return value
-    return value
-
-
-def _split_assignment(item: str, flag: str) -> tuple[str, str]:
-    key, sep, value = item.partition("=")
-    key = key.strip()
-    if not sep or not key:
-        raise ConfigError(f"{flag}: {item!r} must be KEY=VALUE (e.g. hyper.learning_rate=0.001)")
-    return key, value
-
-
-def parse_sets(items: Sequence[str]) -> dict[str, Any]:
-    """``--set KEY=VALUE`` items, each value read as YAML (``0.001``, ``null``, ``[64, 64]``, ``true``)."""
-    out: dict[str, Any] = {}
-    for item in items:
-        key, value = _split_assignment(item, "--set")
-        if key in out:
-            raise ConfigError(f"--set: {key} is given twice")
-        out[key] = _parse_value(value, "--set", key)
-    return out
-
-
 def parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
     """``--grid KEY=V1,V2`` items (commas inside brackets belong to the value: ``net_arch=[64,64],[256,256]``)."""
     out: dict[str, list[Any]] = {}
     for item in items:
-        key, text = _split_assignment(item, "--grid")
+        key, text = split_assignment(item, "--grid")
         if key in out:
             raise ConfigError(f"--grid: {key} is given twice")
-        values = [_parse_value(v, "--grid", key) for v in _split_top_level(text)]
+        values = [parse_value(v, "--grid", key) for v in _split_top_level(text)]
         if len({json.dumps(v, sort_keys=True) for v in values}) != len(values):
             raise ConfigError(f"--grid {key}: a value is given twice")
         out[key] = values
     return out
-
-
-def _set_key(data: dict[str, Any], key: str, value: Any, flag: str) -> None:
-    """Set the dotted ``key`` in a config dump, refusing keys the config does not have."""
-    if key in RESERVED_KEYS:
-        raise ConfigError(f"{flag} {key}: the sweep sets the seed itself; use --seeds")
-    parts = key.split(".")
-    node: Any = data
-    for i, part in enumerate(parts):
-        here = ".".join(parts[: i + 1])
-        free = any(here.startswith(f + ".") for f in FREE_MAPPINGS)
-        if not isinstance(node, dict) or (part not in node and not free):
-            where = ".".join(parts[:i]) or "the config"
-            known = ", ".join(sorted(node)) if isinstance(node, dict) else f"{where} is not a mapping"
-            raise ConfigError(f"{flag} {key}: unknown config key (keys of {where}: {known})")
-        if i == len(parts) - 1:
-            node[part] = value
-        else:
-            if node[part] is None:
-                raise ConfigError(f"{flag} {key}: {here} is not set in this config, so it has no keys to set")
-            node = node[part]
 
 
 def _value_name(value: Any) -> str:
@@ -172,13 +115,13 @@ class SweepSpec:
         """Every trial, grid point by grid point, seed by seed; each config validated."""
         base = config_for(None, self.config_path).model_dump()
         for key, value in self.sets.items():
-            _set_key(base, key, value, "--set")
+            set_key(base, key, value, "--set", RESERVED_KEYS)
         short = _short_names(list(self.grid))
         out = []
         for point in self.points():
             data = copy.deepcopy(base)
             for key, value in point.items():
-                _set_key(data, key, value, "--grid")
+                set_key(data, key, value, "--grid", RESERVED_KEYS)
             label = "_".join(f"{short[k]}={_value_name(v)}" for k, v in point.items())
             for seed in self.seeds:
                 data["seed"] = seed

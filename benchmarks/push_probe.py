@@ -1,0 +1,236 @@
+"""Why the walking policy does not learn to survive a 2-N·s push: three diagnostics (docs/RESULTS.md, "Pushes").
+
+    .venv/bin/python benchmarks/push_probe.py open-loop [--out docs/data/push_probe_open_loop.json]
+    .venv/bin/python benchmarks/push_probe.py feedback [--gains 0,0.5,1,1.5,2.5] [--out ...feedback.json]
+    .venv/bin/python benchmarks/push_probe.py oracle-train --out runs/push_oracle_s0 [--seed 0]
+    .venv/bin/python benchmarks/push_probe.py oracle-eval runs/push_oracle_s0 [--episodes 20]
+
+All on the walking task's evaluation conditions (``configs/walk.yaml``, nominal robot, friction 0.75, the command
+0.23 m/s), with 16 pushes of 2 N·s: 8 start times spread over one gait cycle from 4 s, each backward and forward.
+
+- ``open-loop``: is the action space enough? From the moment of each push, a cross-entropy search over
+  piecewise-constant residual actions (8 segments of 0.16 s, inside the action box; zero action afterwards) looks
+  for any sequence after which the robot still stands 3 s after the push. It is an existence test per push, with
+  the true state known (one deterministic rollout per candidate), not a controller.
+- ``feedback``: does a classical balance reflex do it? SIMBICON's swing-hip feedback (Yin et al. 2007) on the spline
+  walk: the swing hip's reference is moved by ``-c_v·(v - v_ref)``, ``v`` the true CoM velocity, ``v_ref`` the
+  reference gait's, for each gain ``c_v`` of ``--gains`` (rad per m/s; the hip's action bound widened to 0.6 rad so
+  that the bound does not clip it).
+- ``oracle-train`` / ``oracle-eval``: is it what the actor can sense? ``biped train --config configs/walk.yaml`` with
+  the true CoM velocity (x, z; m/s, x 2) appended to the actor's observation, which the walking task otherwise
+  refuses (a world quantity a robot cannot measure); then its best model under 2-N·s pushes as ``biped eval
+  --push 2`` runs them. The patch lives in this script only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "walk.yaml"
+IMPULSE = 2.0  # N·s
+FIRST_PUSH, N_PHASES = 4.0, 8  # s; push start times over one gait cycle from here
+SEGMENTS, SEGMENT_STEPS, JUDGED_STEPS = 8, 8, 150  # open loop: 8 × 0.16 s of action, judged 3 s after the push
+
+
+def make_env(hip_bound: float | None = None) -> Any:
+    """The walking task's evaluation env at 0.23 m/s, friction 0.75, no push of its own."""
+    from biped.envs import make_task_env
+    from biped.envs.walk_config import evaluation_task
+    from biped.rl.config import load_train_config
+
+    kw = load_train_config(CONFIG).env.env_kwargs()
+    task = evaluation_task(kw["task"], None, None, False)
+    if hip_bound is not None:
+        bound = (hip_bound, *task.action.bound[1:])
+        task = task.model_copy(update={"action": task.action.model_copy(update={"bound": bound})})
+    kw.update(task=task, friction_range=(0.75, 0.75))
+    return make_task_env(kw).unwrapped
+
+
+def pushes(env: Any) -> list[tuple[float, float]]:
+    """(start time, impulse) of the 16 probe pushes."""
+    period = env.gait_for(env.gait_base.speed).period
+    return [(FIRST_PUSH + period * i / N_PHASES, s * IMPULSE) for i in range(N_PHASES) for s in (-1.0, 1.0)]
+
+
+def start(env: Any, t_push: float, impulse: float) -> None:
+    """Reset to the nominal 0.23-m/s walk with one push at ``t_push``."""
+    from biped.envs.perturbations import Push
+
+    env.reset(seed=0, options={"speed": env.gait_base.speed})
+    env.pusher.reset((Push(t_push, 0.1, impulse),))
+
+
+def open_loop(args: argparse.Namespace) -> dict[str, Any]:
+    env = make_env()
+    zero = np.zeros(env.n_actions)
+    rows = []
+    for t_push, impulse in pushes(env):
+        start(env, t_push, impulse)
+        while env.sim.time < t_push - 1e-9:
+            env.step(zero)
+        snapshot = copy.deepcopy(env)  # the walk at the push's start, servos and reference clock included
+
+        def survived_steps(theta: NDArray[np.float64], snapshot: Any = snapshot) -> int:
+            e = copy.deepcopy(snapshot)
+            seq = np.clip(theta.reshape(SEGMENTS, -1), -1.0, 1.0)
+            for i in range(JUDGED_STEPS):
+                if e.step(seq[i // SEGMENT_STEPS] if i < SEGMENTS * SEGMENT_STEPS else zero)[2]:
+                    return i
+            return JUDGED_STEPS
+
+        rng = np.random.default_rng(args.seed)
+        mu, sd = np.zeros(SEGMENTS * env.n_actions), np.full(SEGMENTS * env.n_actions, 0.6)
+        spline = survived_steps(mu)
+        found, iters, t0 = spline >= JUDGED_STEPS, 0, time.time()
+        while not found and iters < args.iterations:
+            iters += 1
+            pop = mu + sd * rng.standard_normal((args.population, mu.size))
+            score = np.array([survived_steps(p) for p in pop])
+            elite = pop[np.argsort(-score)[: args.population // 5]]
+            mu, sd = elite.mean(0), elite.std(0) + 0.05
+            found = bool(score.max() >= JUDGED_STEPS)
+        row = {
+            "t_push": round(t_push, 4),
+            "impulse": impulse,
+            "spline_survives": spline >= JUDGED_STEPS,
+            "spline_steps": spline,
+            "found": found,
+            "iterations": iters,
+            "s": round(time.time() - t0, 1),
+        }
+        print(json.dumps(row), flush=True)
+        rows.append(row)
+    summary = {
+        direction: {
+            "spline_survives": sum(r["spline_survives"] for r in rows if (r["impulse"] > 0) == (direction == "fwd")),
+            "a_sequence_survives": sum(r["found"] for r in rows if (r["impulse"] > 0) == (direction == "fwd")),
+            "of": N_PHASES,
+        }
+        for direction in ("bwd", "fwd")
+    }
+    return {
+        "search": {"population": args.population, "iterations": args.iterations, "seed": args.seed},
+        "summary": summary,
+        "pushes": rows,
+    }
+
+
+def feedback(args: argparse.Namespace) -> dict[str, Any]:
+    hip_bound = 0.6
+    env = make_env(hip_bound)
+    v_ref = np.gradient(env.gait_for(env.gait_base.speed).com_x, env.sim.dt)
+    hips = (0, 3)  # left, right hip in the action
+
+    def survives(c_v: float, t_push: float, impulse: float) -> bool:
+        start(env, t_push, impulse)
+        while env.sim.time < t_push + JUDGED_STEPS * env.control_dt:
+            error = float(env.sim.com_vel()[0]) - v_ref[min(env._k, len(v_ref) - 1)]
+            a = np.zeros(env.n_actions)
+            for leg, touching in enumerate(env.sim.foot_forces() > 1.0):
+                if not touching:  # the swing leg
+                    a[hips[leg]] = -c_v * error / hip_bound
+            if env.step(np.clip(a, -1.0, 1.0))[2]:
+                return False
+        return True
+
+    rows = []
+    for c_v in (float(g) for g in args.gains.split(",")):
+        ok = [(imp, survives(c_v, t, imp)) for t, imp in pushes(env)]
+        row = {"c_v": c_v, "bwd": sum(s for i, s in ok if i < 0), "fwd": sum(s for i, s in ok if i > 0), "of": N_PHASES}
+        print(json.dumps(row), flush=True)
+        rows.append(row)
+    return {"hip_bound_rad": hip_bound, "gains": rows}
+
+
+def _patch_oracle_observation() -> None:
+    """Append the true CoM velocity (x, z) to the walking task's actor observation (this process only)."""
+    from gymnasium import spaces
+
+    from biped.envs import command_walk
+
+    cls = command_walk.BipedCommandWalkEnv
+    init, observe = cls.__init__, cls._observation
+
+    def init_wider(self: Any, *a: Any, **k: Any) -> None:
+        init(self, *a, **k)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (self.observation_space.shape[0] + 2,), np.float32)
+
+    def observe_oracle(self: Any, rpy: Any = None) -> NDArray[np.float32]:
+        v = self.sim.com_vel()
+        return np.concatenate([observe(self, rpy), 2.0 * np.array([v[0], v[2]], np.float32)]).astype(np.float32)
+
+    cls.__init__, cls._observation = init_wider, observe_oracle  # type: ignore[method-assign]
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="probe", required=True)
+    o = sub.add_parser("open-loop")
+    o.add_argument("--population", type=int, default=40)
+    o.add_argument("--iterations", type=int, default=10)
+    o.add_argument("--seed", type=int, default=0)
+    o.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "push_probe_open_loop.json")
+    f = sub.add_parser("feedback")
+    f.add_argument("--gains", default="0,0.5,1,1.5,2.5")
+    f.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "push_probe_feedback.json")
+    t = sub.add_parser("oracle-train")
+    t.add_argument("--out", required=True)
+    t.add_argument("--seed", default="0")
+    t.add_argument("--episodes", default="20")
+    e = sub.add_parser("oracle-eval")
+    e.add_argument("run")
+    e.add_argument("--episodes", default="20")
+    args = p.parse_args()
+
+    if args.probe in ("oracle-train", "oracle-eval"):
+        _patch_oracle_observation()
+        from biped.cli.main import main as biped
+        from biped.gait.params import load_gait
+        from biped.rl.train import best_model_in
+
+        run = args.run if args.probe == "oracle-eval" else args.out
+        if args.probe == "oracle-train":
+            try:
+                biped(["train", "--config", str(CONFIG), "--seed", args.seed, "--out", run, "--no-progress"])
+            except SystemExit as done:
+                if done.code:
+                    return int(done.code)
+        speed = str(load_gait().speed)
+        biped(
+            [
+                "eval",
+                str(best_model_in(run)),
+                "--speed",
+                speed,
+                "--push",
+                str(IMPULSE),
+                "--episodes",
+                args.episodes,
+                "--no-video",
+                "--out",
+                str(Path(run) / "eval_push2"),
+            ]
+        )
+    from biped.io import write_json
+
+    t0 = time.time()
+    result = open_loop(args) if args.probe == "open-loop" else feedback(args)
+    result.update(command=" ".join(["benchmarks/push_probe.py", *sys.argv[1:]]), wall_s=round(time.time() - t0, 1))
+    write_json(args.out, result)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
