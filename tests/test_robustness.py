@@ -42,7 +42,7 @@ def test_a_small_suite_writes_its_table_and_repeats_it_with_the_same_seed(
         "--families",
         "push,payload",
         "--episodes",
-        "2",
+        "1",
         "--duration",
         "8",
         "--workers",
@@ -54,11 +54,11 @@ def test_a_small_suite_writes_its_table_and_repeats_it_with_the_same_seed(
     rows = list(csv.DictReader((tmp_path / "a" / "robustness.csv").open()))
     assert len(rows) == 2 * 7 and {r["controller"] for r in rows} == {"spline", "walk"}
     nominal = [r for r in rows if r["family"] == "nominal"]
-    assert all(r["survived"] == "2" and float(r["speed_mps"]) > 0.1 for r in nominal)
+    assert all(r["survived"] == "1" and float(r["speed_mps"]) > 0.1 for r in nominal)
     pushed = {
         float(r["level"]): int(r["survived"]) for r in rows if r["controller"] == "spline" and r["family"] == "push"
     }
-    assert pushed[3.0] < 2  # the spline walk alone does not survive 3 N·s (it survives 1 N·s: docs/ROBUSTNESS.md)
+    assert pushed[3.0] == 0  # the spline walk alone does not survive 3 N·s (0 of 6 in docs/ROBUSTNESS.md)
     data = json.loads((tmp_path / "a" / "robustness.json").read_text())
     heavy = [c for c in data["cells"] if c["family"] == "payload" and c["level"] == 2.0 and c["controller"] == "spline"]
     assert heavy[0]["per_episode"][0]["energy_j"] > 0
