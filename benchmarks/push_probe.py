@@ -68,7 +68,7 @@ def start(env: Any, t_push: float, impulse: float) -> None:
     from biped.envs.perturbations import Push
 
     env.reset(seed=0, options={"speed": env.gait_base.speed})
-    env.pusher.reset((Push(t_push, 0.1, impulse),))
+    env.pusher.reset((Push(t_push, env.task.randomization.push.duration, impulse),))
 
 
 def open_loop(args: argparse.Namespace) -> dict[str, Any]:
@@ -111,14 +111,14 @@ def open_loop(args: argparse.Namespace) -> dict[str, Any]:
         }
         print(json.dumps(row), flush=True)
         rows.append(row)
-    summary = {
-        direction: {
-            "spline_survives": sum(r["spline_survives"] for r in rows if (r["impulse"] > 0) == (direction == "fwd")),
-            "a_sequence_survives": sum(r["found"] for r in rows if (r["impulse"] > 0) == (direction == "fwd")),
+    summary = {}
+    for direction, forward in (("bwd", False), ("fwd", True)):
+        chosen = [r for r in rows if (r["impulse"] > 0) == forward]
+        summary[direction] = {
+            "spline_survives": sum(r["spline_survives"] for r in chosen),
+            "a_sequence_survives": sum(r["found"] for r in chosen),
             "of": N_PHASES,
         }
-        for direction in ("bwd", "fwd")
-    }
     return {
         "search": {"population": args.population, "iterations": args.iterations, "seed": args.seed},
         "summary": summary,
@@ -127,17 +127,20 @@ def open_loop(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def feedback(args: argparse.Namespace) -> dict[str, Any]:
+    from biped.robot import names
+    from biped.sim.simulator import CONTACT_THRESHOLD_N
+
     hip_bound = 0.6
     env = make_env(hip_bound)
     v_ref = np.gradient(env.gait_for(env.gait_base.speed).com_x, env.sim.dt)
-    hips = (0, 3)  # left, right hip in the action
+    hips = [names.JOINT_NAMES.index(names.joint_name(side, "hip")) for side in names.SIDES]  # in the action
 
     def survives(c_v: float, t_push: float, impulse: float) -> bool:
         start(env, t_push, impulse)
         while env.sim.time < t_push + JUDGED_STEPS * env.control_dt:
             error = float(env.sim.com_vel()[0]) - v_ref[min(env._k, len(v_ref) - 1)]
             a = np.zeros(env.n_actions)
-            for leg, touching in enumerate(env.sim.foot_forces() > 1.0):
+            for leg, touching in enumerate(env.sim.foot_forces() > CONTACT_THRESHOLD_N):
                 if not touching:  # the swing leg
                     a[hips[leg]] = -c_v * error / hip_bound
             if env.step(np.clip(a, -1.0, 1.0))[2]:
