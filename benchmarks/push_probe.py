@@ -1,9 +1,11 @@
-"""Why the walking policy does not learn to survive a 2-N·s push: three diagnostics (docs/RESULTS.md, "Pushes").
+"""Why the walking policy does not learn to survive a 2-N·s push: the diagnostics of docs/RESULTS.md ("Pushes").
 
-    .venv/bin/python benchmarks/push_probe.py open-loop [--out docs/data/push_probe_open_loop.json]
+    .venv/bin/python benchmarks/push_probe.py open-loop [--hip-bound RAD] [--out docs/data/push_probe_open_loop.json]
+    .venv/bin/python benchmarks/push_probe.py falls [--out docs/data/push_probe_falls.json]
     .venv/bin/python benchmarks/push_probe.py feedback [--gains 0,0.5,1,1.5,2.5] [--out ...feedback.json]
     .venv/bin/python benchmarks/push_probe.py oracle-train --out runs/push_oracle_s0 [--seed 0]
     .venv/bin/python benchmarks/push_probe.py oracle-eval runs/push_oracle_s0 [--episodes 20]
+    .venv/bin/python benchmarks/push_probe.py checkpoints RUN [--every 500000] [--episodes 20] --out FILE.json
 
 All on the walking task's evaluation conditions (``configs/walk.yaml``, nominal robot, friction 0.75, the command
 0.23 m/s), with 16 pushes of 2 N·s: 8 start times spread over one gait cycle from 4 s, each backward and forward.
@@ -11,7 +13,10 @@ All on the walking task's evaluation conditions (``configs/walk.yaml``, nominal 
 - ``open-loop``: is the action space enough? From the moment of each push, a cross-entropy search over
   piecewise-constant residual actions (8 segments of 0.16 s, inside the action box; zero action afterwards) looks
   for any sequence after which the robot still stands 3 s after the push. It is an existence test per push, with
-  the true state known (one deterministic rollout per candidate), not a controller.
+  the true state known (one deterministic rollout per candidate), not a controller. ``--hip-bound`` widens the
+  hips' action bound (the config's 0.3 rad by default).
+- ``falls``: how does the spline walk fall? Each of the 16 pushes with a zero residual: the fall test's reason, the
+  time from the push to the fall, the waist pitch 0.3 s after the push and at the fall, the feet on the ground then.
 - ``feedback``: does a classical balance reflex do it? SIMBICON's swing-hip feedback (Yin et al. 2007) on the spline
   walk: the swing hip's reference is moved by ``-c_v·(v - v_ref)``, ``v`` the true CoM velocity, ``v_ref`` the
   reference gait's, for each gain ``c_v`` of ``--gains`` (rad per m/s; the hip's action bound widened to 0.6 rad so
@@ -20,6 +25,9 @@ All on the walking task's evaluation conditions (``configs/walk.yaml``, nominal 
   the true CoM velocity (x, z; m/s, x 2) appended to the actor's observation, which the walking task otherwise
   refuses (a world quantity a robot cannot measure); then its best model under 2-N·s pushes as ``biped eval
   --push 2`` runs them. The patch lives in this script only.
+- ``checkpoints``: do more samples help? A run's saved checkpoints (every ``--every`` steps, and its best model)
+  under the same 2-N·s pushes as ``biped eval --push 2`` (``--episodes`` each, the same seeds for every model), and
+  on the nominal walk at 0.23 m/s (its cost of transport): push survival against training steps.
 """
 
 from __future__ import annotations
@@ -72,7 +80,7 @@ def start(env: Any, t_push: float, impulse: float) -> None:
 
 
 def open_loop(args: argparse.Namespace) -> dict[str, Any]:
-    env = make_env()
+    env = make_env(args.hip_bound)
     zero = np.zeros(env.n_actions)
     rows = []
     for t_push, impulse in pushes(env):
@@ -121,9 +129,37 @@ def open_loop(args: argparse.Namespace) -> dict[str, Any]:
         }
     return {
         "search": {"population": args.population, "iterations": args.iterations, "seed": args.seed},
+        "action_bound_rad": list(env.task.action.bound),
         "summary": summary,
         "pushes": rows,
     }
+
+
+def falls(args: argparse.Namespace) -> dict[str, Any]:
+    from biped.sim.simulator import CONTACT_THRESHOLD_N
+
+    env = make_env()
+    zero, rows = np.zeros(env.n_actions), []
+    for t_push, impulse in pushes(env):
+        start(env, t_push, impulse)
+        row: dict[str, Any] = {"t_push": round(t_push, 4), "impulse": impulse, "fell": False}
+        while env.sim.time < t_push + JUDGED_STEPS * env.control_dt:
+            pitch = float(env.sim.waist_rpy()[1])
+            if "pitch_0.3s_rad" not in row and env.sim.time >= t_push + 0.3:
+                row["pitch_0.3s_rad"] = round(pitch, 3)
+            if env.step(zero)[2]:
+                lo, hi = env.healthy_z_range
+                row.update(
+                    fell=True,
+                    after_s=round(env.sim.time - t_push, 3),
+                    reason=env.sim.fall_reason(lo, hi, env.max_tilt),
+                    pitch_at_fall_rad=round(float(env.sim.waist_rpy()[1]), 3),
+                    feet_down=(env.sim.foot_forces() > CONTACT_THRESHOLD_N).astype(int).tolist(),
+                )
+                break
+        print(json.dumps(row), flush=True)
+        rows.append(row)
+    return {"pushes": rows}
 
 
 def feedback(args: argparse.Namespace) -> dict[str, Any]:
@@ -176,6 +212,35 @@ def _patch_oracle_observation() -> None:
     cls.__init__, cls._observation = init_wider, observe_oracle  # type: ignore[method-assign]
 
 
+def checkpoints(args: argparse.Namespace) -> dict[str, Any]:
+    from biped.gait.params import load_gait
+    from biped.rl.callbacks import checkpoint_paths, list_checkpoints
+    from biped.rl.evaluate import evaluate
+    from biped.rl.train import best_model_in
+
+    run, v0 = Path(args.run), load_gait().speed
+    steps = [s for s in list_checkpoints(run / "checkpoints", with_buffer=False) if s % args.every == 0]
+    if not steps:
+        raise SystemExit(f"{run}: no checkpoint at a multiple of --every {args.every}")
+    models = [(str(s), checkpoint_paths(run / "checkpoints", s)[0]) for s in steps] + [("best", best_model_in(run))]
+    rows = []
+    for name, model in models:
+        pushed, _, _ = evaluate(model, episodes=args.episodes, film_first=False, speed=v0, push=IMPULSE)
+        nominal, _, _ = evaluate(model, episodes=args.nominal_episodes, film_first=False, speed=v0)
+        g = nominal["gait"]
+        row = {
+            "model": name,
+            "push_survived": round((1.0 - pushed["fall_rate"]) * args.episodes),
+            "of": args.episodes,
+            "nominal_falls": round(nominal["fall_rate"] * args.nominal_episodes),
+            "nominal_speed_mps": g.get("walking_speed_mps"),
+            "nominal_cost_of_transport": g.get("cost_of_transport"),
+        }
+        print(json.dumps(row), flush=True)
+        rows.append(row)
+    return {"run": str(run), "impulse_ns": IMPULSE, "command_mps": v0, "models": rows}
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="probe", required=True)
@@ -183,7 +248,10 @@ def main() -> int:
     o.add_argument("--population", type=int, default=40)
     o.add_argument("--iterations", type=int, default=10)
     o.add_argument("--seed", type=int, default=0)
+    o.add_argument("--hip-bound", type=float, default=None, help="rad at |a| = 1 (default: the config's)")
     o.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "push_probe_open_loop.json")
+    fa = sub.add_parser("falls")
+    fa.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "push_probe_falls.json")
     f = sub.add_parser("feedback")
     f.add_argument("--gains", default="0,0.5,1,1.5,2.5")
     f.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "push_probe_feedback.json")
@@ -194,6 +262,12 @@ def main() -> int:
     e = sub.add_parser("oracle-eval")
     e.add_argument("run")
     e.add_argument("--episodes", default="20")
+    c = sub.add_parser("checkpoints")
+    c.add_argument("run")
+    c.add_argument("--every", type=int, default=500_000)
+    c.add_argument("--episodes", type=int, default=20)
+    c.add_argument("--nominal-episodes", type=int, default=5)
+    c.add_argument("--out", type=Path, required=True)
     args = p.parse_args()
 
     if args.probe in ("oracle-train", "oracle-eval"):
@@ -228,7 +302,8 @@ def main() -> int:
     from biped.io import write_json
 
     t0 = time.time()
-    result = open_loop(args) if args.probe == "open-loop" else feedback(args)
+    probes = {"open-loop": open_loop, "falls": falls, "feedback": feedback, "checkpoints": checkpoints}
+    result = probes[args.probe](args)
     result.update(command=" ".join(["benchmarks/push_probe.py", *sys.argv[1:]]), wall_s=round(time.time() - t0, 1))
     write_json(args.out, result)
     print(f"wrote {args.out}")
