@@ -7,8 +7,9 @@
     .venv/bin/python benchmarks/push_probe.py oracle-eval runs/push_oracle_s0 [--episodes 20]
     .venv/bin/python benchmarks/push_probe.py checkpoints RUN [--every 500000] [--episodes 20] --out FILE.json
 
-All on the walking task's evaluation conditions (``configs/walk.yaml``, nominal robot, friction 0.75, the command
-0.23 m/s), with 16 pushes of 2 N·s: 8 start times spread over one gait cycle from 4 s, each backward and forward.
+All but ``checkpoints`` on the walking task's evaluation conditions (``configs/walk.yaml``, nominal robot, friction
+0.75, the command 0.23 m/s), with 16 pushes of 2 N·s: 8 start times spread over one gait cycle from 4 s, each
+backward and forward.
 
 - ``open-loop``: is the action space enough? From the moment of each push, a cross-entropy search over
   piecewise-constant residual actions (8 segments of 0.16 s, inside the action box; zero action afterwards) looks
@@ -241,6 +242,13 @@ def checkpoints(args: argparse.Namespace) -> dict[str, Any]:
     return {"run": str(run), "impulse_ns": IMPULSE, "command_mps": v0, "models": rows}
 
 
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value}: must be at least 1")
+    return value
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="probe", required=True)
@@ -264,9 +272,9 @@ def main() -> int:
     e.add_argument("--episodes", default="20")
     c = sub.add_parser("checkpoints")
     c.add_argument("run")
-    c.add_argument("--every", type=int, default=500_000)
-    c.add_argument("--episodes", type=int, default=20)
-    c.add_argument("--nominal-episodes", type=int, default=5)
+    c.add_argument("--every", type=_positive, default=500_000)
+    c.add_argument("--episodes", type=_positive, default=20)
+    c.add_argument("--nominal-episodes", type=_positive, default=5)
     c.add_argument("--out", type=Path, required=True)
     args = p.parse_args()
 
