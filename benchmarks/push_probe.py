@@ -145,9 +145,8 @@ def falls(args: argparse.Namespace) -> dict[str, Any]:
         start(env, t_push, impulse)
         row: dict[str, Any] = {"t_push": round(t_push, 4), "impulse": impulse, "fell": False}
         while env.sim.time < t_push + JUDGED_STEPS * env.control_dt:
-            pitch = float(env.sim.waist_rpy()[1])
             if "pitch_0.3s_rad" not in row and env.sim.time >= t_push + 0.3:
-                row["pitch_0.3s_rad"] = round(pitch, 3)
+                row["pitch_0.3s_rad"] = round(float(env.sim.waist_rpy()[1]), 3)
             if env.step(zero)[2]:
                 lo, hi = env.healthy_z_range
                 row.update(
