@@ -221,7 +221,8 @@ def checkpoints(args: argparse.Namespace) -> dict[str, Any]:
     run, v0 = Path(args.run), load_gait().speed
     steps = [s for s in list_checkpoints(run / "checkpoints", with_buffer=False) if s % args.every == 0]
     if not steps:
-        raise SystemExit(f"{run}: no checkpoint at a multiple of --every {args.every}")
+        print(f"{run}: no checkpoint at a multiple of --every {args.every}", file=sys.stderr)
+        raise SystemExit(2)
     models = [(str(s), checkpoint_paths(run / "checkpoints", s)[0]) for s in steps] + [("best", best_model_in(run))]
     rows = []
     for name, model in models:
