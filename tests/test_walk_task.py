@@ -202,6 +202,21 @@ def test_the_timing_action_paces_the_reference_clock() -> None:
         WalkTaskConfig.model_validate({"action": {"mode": "pure", "timing": 0.3}})
 
 
+def test_the_pace_penalty_prices_the_clock_pace_away_from_one() -> None:
+    w = 4.0
+    env = make(
+        nominal_task(
+            action={"mode": "residual", "bound": [0.3, 0.3, 0.3], "timing": 0.5},
+            reward={"pace": w},
+        )
+    )
+    env.reset(seed=0, options={"speed": V0})
+    for rate_action, rate in ((0.0, 1.0), (1.0, 1.5), (-0.4, 0.8)):
+        _, _, _, _, info = env.step(np.array([0, 0, 0, 0, 0, 0, rate_action], np.float32))
+        assert info["clock_rate"] == pytest.approx(rate)
+        assert info["reward_pace"] == pytest.approx(-w * (rate - 1.0) ** 2 * env.control_dt)
+
+
 def test_command_levels_hold_the_spline_gaits_speed() -> None:
     levels = command_levels(0.0, 0.5, 11, V0)
     assert levels[0] == 0.0 and levels[-1] == 0.5 and V0 in levels and len(levels) == 11

@@ -329,6 +329,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
             prev_action,
             self.control_dt,
             healthy,
+            self.controller.rate,
         )
         self._vz_prev = float(com_vel[2])
         self._track_window(sim.time, x_now)

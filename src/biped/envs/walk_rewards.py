@@ -12,6 +12,9 @@ and the critic's targets stay of order one to ten whatever the control rate.
   ``reward_vertical``, ``reward_orientation``, ``reward_vertical_accel``, ``reward_control`` (on the action, which
   in residual mode is the offset from the reference gait: it asks for the spline walk unless deviating pays).
 - ``reward_action_rate`` = ``−w_rate · Σ(a − a_prev)²``: smooth commands.
+- ``reward_pace`` = ``−w_pace · (r − 1)²``, ``r`` the reference clock's pace this step (1 unless ``action.timing``
+  lets the policy pace it): the gait's period, so that at a tracked speed the stride stays the reference's. The
+  control penalty already weighs the timing action like a joint's; this term prices the pace on its own scale.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ WALK_TERM_KEYS: tuple[str, ...] = (
     "reward_vertical_accel",
     "reward_control",
     "reward_action_rate",
+    "reward_pace",
 )
 
 
@@ -64,6 +68,7 @@ def walk_terms(
     prev_action: NDArray[np.float64],
     dt: float,
     healthy: bool,
+    clock_rate: float = 1.0,
 ) -> dict[str, float]:
     """Every term, keyed by :data:`WALK_TERM_KEYS`."""
     da = action - prev_action
@@ -76,6 +81,7 @@ def walk_terms(
         "reward_vertical_accel": rewards.vertical_accel_penalty(w4, float(com_vel[2]), vz_prev, dt),
         "reward_control": rewards.control_penalty(w4, action),
         "reward_action_rate": -cfg.action_rate * float(np.dot(da, da)),
+        "reward_pace": -cfg.pace * (clock_rate - 1.0) ** 2,
     }
     return {k: v * dt for k, v in rates.items()}
 
