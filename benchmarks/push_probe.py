@@ -28,7 +28,7 @@ backward and forward.
   --push 2`` runs them. The patch lives in this script only.
 - ``checkpoints``: do more samples help? A run's saved checkpoints (every ``--every`` steps, and its best model)
   under the same 2-N·s pushes as ``biped eval --push 2`` (``--episodes`` each, the same seeds for every model), and
-  on the nominal walk at 0.23 m/s (its cost of transport): push survival against training steps.
+  on the nominal walk at 0.23 m/s (its speed, stride and cost of transport): push survival against training steps.
 """
 
 from __future__ import annotations
@@ -215,10 +215,11 @@ def _patch_oracle_observation() -> None:
 def checkpoints(args: argparse.Namespace) -> dict[str, Any]:
     from biped.gait.params import load_gait
     from biped.rl.callbacks import checkpoint_paths, list_checkpoints
-    from biped.rl.evaluate import evaluate
+    from biped.rl.evaluate import EVAL_SEED, evaluate
     from biped.rl.train import best_model_in
 
     run, v0 = Path(args.run), load_gait().speed
+    seed = EVAL_SEED if args.seed is None else args.seed
     steps = [s for s in list_checkpoints(run / "checkpoints", with_buffer=False) if s % args.every == 0]
     if not steps:
         print(f"{run}: no checkpoint at a multiple of --every {args.every}", file=sys.stderr)
@@ -226,8 +227,8 @@ def checkpoints(args: argparse.Namespace) -> dict[str, Any]:
     models = [(str(s), checkpoint_paths(run / "checkpoints", s)[0]) for s in steps] + [("best", best_model_in(run))]
     rows = []
     for name, model in models:
-        pushed, _, _ = evaluate(model, episodes=args.episodes, film_first=False, speed=v0, push=IMPULSE)
-        nominal, _, _ = evaluate(model, episodes=args.nominal_episodes, film_first=False, speed=v0)
+        pushed, _, _ = evaluate(model, episodes=args.episodes, seed=seed, film_first=False, speed=v0, push=IMPULSE)
+        nominal, _, _ = evaluate(model, episodes=args.nominal_episodes, seed=seed, film_first=False, speed=v0)
         g = nominal["gait"]
         row = {
             "model": name,
@@ -236,10 +237,11 @@ def checkpoints(args: argparse.Namespace) -> dict[str, Any]:
             "nominal_falls": round(nominal["fall_rate"] * args.nominal_episodes),
             "nominal_speed_mps": g.get("walking_speed_mps"),
             "nominal_cost_of_transport": g.get("cost_of_transport"),
+            "nominal_stride_m": (g.get("stride_length_m") or {}).get("mean"),
         }
         print(json.dumps(row), flush=True)
         rows.append(row)
-    return {"run": str(run), "impulse_ns": IMPULSE, "command_mps": v0, "models": rows}
+    return {"run": str(run), "impulse_ns": IMPULSE, "command_mps": v0, "seed": seed, "models": rows}
 
 
 def _positive(text: str) -> int:
@@ -275,6 +277,8 @@ def main() -> int:
     c.add_argument("--every", type=_positive, default=500_000)
     c.add_argument("--episodes", type=_positive, default=20)
     c.add_argument("--nominal-episodes", type=_positive, default=5)
+    # other seeds than biped eval's, to pick a checkpoint without picking it on the episodes it is then reported on
+    c.add_argument("--seed", type=int, default=None, help="seed of the first episode (default: biped eval's)")
     c.add_argument("--out", type=Path, required=True)
     args = p.parse_args()
 
