@@ -96,6 +96,28 @@ def test_two_controllers_of_one_name_are_refused(tmp_path: Path, capsys: pytest.
     assert not (tmp_path / "r").exists()
 
 
+def test_a_subset_of_families_plays_the_suites_episodes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from biped.robustness import runner
+
+    seen: list[runner.Task] = []
+
+    class Stop(Exception):
+        pass
+
+    def record(tasks: list[runner.Task], *_: object, **__: object) -> object:
+        seen.extend(tasks)
+        raise Stop  # the cells' seeds are all this test needs, not their episodes
+
+    monkeypatch.setattr(runner, "run_grid", record)
+    with pytest.raises(Stop):
+        run_cli(["robustness", "--controller", "spline", "--families", "payload,push", "--out", str(tmp_path / "r")], capsys)
+    whole = {c.label: i for i, c in enumerate(grid())}
+    assert [t.condition.label for t in seen][:2] == ["nominal", "payload 0.5 kg"]  # in the order asked
+    assert all(t.cell == whole[t.condition.label] for t in seen)  # seeded by the whole grid's index
+
+
 @pytest.mark.parametrize(
     ("extra", "field"),
     [(["--families", "lava"], "unknown family 'lava'"), (["--controller", "nope.zip"], "nope.zip: no such model file")],

@@ -71,10 +71,12 @@ def _robustness(args: argparse.Namespace) -> int:
 
     controllers = _controllers(args.controller)
     conditions = grid(args.families.split(",") if args.families else None)
+    # a cell is seeded by its index in the whole grid, so a subset of families plays the same episodes as the suite
+    cell_of = {cond.label: i for i, cond in enumerate(grid())}
     tasks = [
-        Task(c, cond, i, args.episodes, args.seed, args.duration)
+        Task(c, cond, cell_of[cond.label], args.episodes, args.seed, args.duration)
         for c in controllers
-        for i, cond in enumerate(conditions)
+        for cond in conditions
     ]
     workers = args.workers or os.cpu_count() or 1
     t0 = time.time()
@@ -88,8 +90,8 @@ def _robustness(args: argparse.Namespace) -> int:
     names = [controller_name(c) for c in controllers]
     cells = []
     for c, name in zip(controllers, names, strict=True):
-        for i, cond in enumerate(conditions):
-            eps = results[(c, i)]
+        for cond in conditions:
+            eps = results[(c, cell_of[cond.label])]
             cells.append(
                 {
                     "controller": name,
