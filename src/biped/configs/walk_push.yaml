@@ -1,5 +1,7 @@
-# Push recovery: configs/walk.yaml's task, fine-tuned from the shipped walking policy (models/walk.zip) on 8-s
-# episodes with one push of 1-3 N·s each (docs/rl.md "Push recovery"). Everything else as walk.yaml.
+# Push recovery: the shipped walking policy (models/walk.zip) fine-tuned on 8-s episodes with one push of 1-3 N·s
+# each (docs/rl.md "Push recovery"), on the shipped policy's own task: configs/walk.yaml with the 0.5-rad hip bound
+# and the clock-pace penalty it was trained with (docs/RESULTS.md). The fine-tuning runs in RESULTS were made when
+# models/walk.zip was seed 2's policy, on walk.yaml's 0.3-rad bound (that policy: git show 25d5b31:src/biped/models/walk.zip).
 init_from: walk.zip
 algo: ppo
 backend: sbx
@@ -15,11 +17,12 @@ env:
   task:
     command: {low: 0.0, high: 0.5, levels: 11}     # m/s, one reference gait per level; 0.23 = configs/gait.yaml
     fast_gait: {speed: 0.5, period: 1.2, hip_height: 0.56, double_support_fraction: 0.1, start_duration: 1.5}
-    action: {mode: residual, bound: [0.3, 0.3, 0.3], timing: 0.5}   # rad at |a| = 1 (hip, knee, ankle); clock pace ±50 %
+    action: {mode: residual, bound: [0.5, 0.3, 0.3], timing: 0.5}   # rad at |a| = 1 (hip, knee, ankle); clock pace ±50 %
     observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock,
                   gait_ref]
     reward: {tracking: 1.0, tracking_sigma: 0.15, alive: 0.5, lateral: 10.0, vertical: 2.0, orientation: 2.0,
-             pitch: 1.0, roll: 1.0, yaw: 1.0, vertical_accel: 0.005, control: 0.02, action_rate: 0.02}
+             pitch: 1.0, roll: 1.0, yaw: 1.0, vertical_accel: 0.005, control: 0.02, action_rate: 0.02,
+             pace: 10.0}
     randomization:
       mass_scale: {low: 0.9, high: 1.1}         # x each link's mass and inertia
       motor_strength: {low: 0.85, high: 1.15}   # x each servo's torque
