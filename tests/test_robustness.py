@@ -103,16 +103,17 @@ def test_a_subset_of_families_plays_the_suites_episodes(
 
     seen: list[runner.Task] = []
 
-    class Stop(Exception):
+    class StopError(Exception):
         pass
 
     def record(tasks: list[runner.Task], *_: object, **__: object) -> object:
         seen.extend(tasks)
-        raise Stop  # the cells' seeds are all this test needs, not their episodes
+        raise StopError  # the cells' seeds are all this test needs, not their episodes
 
     monkeypatch.setattr(runner, "run_grid", record)
-    with pytest.raises(Stop):
-        run_cli(["robustness", "--controller", "spline", "--families", "payload,push", "--out", str(tmp_path / "r")], capsys)
+    with pytest.raises(StopError):
+        argv = ["robustness", "--controller", "spline", "--families", "payload,push", "--out", str(tmp_path / "r")]
+        run_cli(argv, capsys)
     whole = {c.label: i for i, c in enumerate(grid())}
     assert [t.condition.label for t in seen][:2] == ["nominal", "payload 0.5 kg"]  # in the order asked
     assert all(t.cell == whole[t.condition.label] for t in seen)  # seeded by the whole grid's index
