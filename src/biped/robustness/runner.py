@@ -5,8 +5,8 @@ A controller is ``spline`` (the spline + PID walk alone: the walking task's env 
 trained for, with the cell's terrain, friction and :class:`~biped.envs.perturbations.Perturbation`. Walking-task
 policies run at the spline gait's command (0.23 m/s) on the nominal robot (:func:`evaluation_task`).
 
-Episode ``i`` of cell ``c`` is seeded ``seed + 1000·c + i`` for every controller: all face the same push times
-and reset noise, and the same seed gives the same table.
+Episode ``i`` of cell ``c`` (its index in the whole grid) is seeded ``seed + 1000·c + i`` for every controller: all
+face the same push times and reset noise, and the same seed gives the same table.
 """
 
 from __future__ import annotations
