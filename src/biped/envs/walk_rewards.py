@@ -13,7 +13,7 @@ and the critic's targets stay of order one to ten whatever the control rate.
   in residual mode is the offset from the reference gait: it asks for the spline walk unless deviating pays).
 - ``reward_action_rate`` = ``−w_rate · Σ(a − a_prev)²``: smooth commands.
 - ``reward_pace`` = ``−w_pace · (r − 1)²``, ``r`` the reference clock's pace this step (1 unless ``action.timing``
-  lets the policy pace it): the gait's period, so that at a tracked speed the stride stays the reference's. The
+  lets the policy pace it): it holds the gait's period, so that at a tracked speed the stride stays the reference's. The
   control penalty already weighs the timing action like a joint's; this term prices the pace on its own scale.
 """
 
