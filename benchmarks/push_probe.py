@@ -244,14 +244,9 @@ def checkpoints(args: argparse.Namespace) -> dict[str, Any]:
     return {"run": str(run), "impulse_ns": IMPULSE, "command_mps": v0, "seed": seed, "models": rows}
 
 
-def _positive(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value}: must be at least 1")
-    return value
-
-
 def main() -> int:
+    from biped.cli.common import int_in_range
+
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="probe", required=True)
     o = sub.add_parser("open-loop")
@@ -274,11 +269,13 @@ def main() -> int:
     e.add_argument("--episodes", default="20")
     c = sub.add_parser("checkpoints")
     c.add_argument("run")
-    c.add_argument("--every", type=_positive, default=500_000)
-    c.add_argument("--episodes", type=_positive, default=20)
-    c.add_argument("--nominal-episodes", type=_positive, default=5)
+    c.add_argument("--every", type=int_in_range("--every", 1), default=500_000)
+    c.add_argument("--episodes", type=int_in_range("--episodes", 1), default=20)
+    c.add_argument("--nominal-episodes", type=int_in_range("--nominal-episodes", 1), default=5)
     # other seeds than biped eval's, to pick a checkpoint without picking it on the episodes it is then reported on
-    c.add_argument("--seed", type=int, default=None, help="seed of the first episode (default: biped eval's)")
+    c.add_argument(
+        "--seed", type=int_in_range("--seed", 0), default=None, help="seed of the first episode (default: biped eval's)"
+    )
     c.add_argument("--out", type=Path, required=True)
     args = p.parse_args()
 
