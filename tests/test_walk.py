@@ -40,6 +40,16 @@ def test_short_walk_stays_up_and_tracks_within_the_paper_bound(walk: WalkResult)
     assert walk.qpos_frames.shape == (round(SHORT * walk.fps) + 1, 9)
 
 
+def test_the_first_sample_holds_no_torque_and_the_peak_is_the_walks(robot: RobotConfig, walk: WalkResult) -> None:
+    """At t = 0 no step has applied a torque yet: the reset's servo evaluation at ctrl = 0 (stall torque on every
+    bent joint) must not reach the trajectory, whose peak torque would then be the stall clamp instead of the
+    walk's."""
+    tau = walk.trajectory.torque
+    np.testing.assert_array_equal(tau[0], 0.0)
+    assert np.abs(tau[1:]).max() > 1.0  # the servos do carry the robot
+    assert max(walk.metrics["peak_torque_nm"].values()) < 0.8 * robot.effort_limit.min()
+
+
 def test_same_config_gives_identical_metrics(robot: RobotConfig, walk: WalkResult) -> None:
     again = run_walk(robot, load_gait(), load_gains(), duration=SHORT, record_video=False)
     assert json.dumps(again.metrics) == json.dumps(walk.metrics)

@@ -327,6 +327,10 @@ class Simulator:
         mujoco.mj_kinematics(self.model, self.data)
         self.data.qpos[zi] -= self.lowest_foot_point()
         mujoco.mj_forward(self.model, self.data)
+        # mj_forward evaluated the servos at ctrl = 0 (a reference of 0 rad: the stall torque on every bent joint),
+        # a torque no step applies: no step taken, no motor torque (as the PyBullet engine reads). mj_step2
+        # computes qfrc_actuator afresh, so the physics is unchanged.
+        self.data.qfrc_actuator[:] = 0.0
 
     def lowest_foot_point(self) -> float:
         """Height of the lowest corner of the two foot boxes, m (negative: inside the floor). Needs current
