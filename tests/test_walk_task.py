@@ -3,6 +3,7 @@ actor sees only sensors, every randomization stays in range and is reported, and
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 from pathlib import Path
@@ -261,6 +262,29 @@ def test_a_push_is_the_configured_impulse(robot: RobotConfig) -> None:
     pushes = draw_pushes(np.random.default_rng(0), 50, (2.0, 10.0), (1.0, 2.0), 0.1)
     assert all(2.0 <= p.t0 <= 10.0 and 1.0 <= abs(p.impulse) <= 2.0 for p in pushes)
     assert {np.sign(p.impulse) for p in pushes} == {-1.0, 1.0}
+
+
+def test_a_copied_env_steps_on_exactly_as_the_original() -> None:
+    """``copy.deepcopy`` of a walking env mid-walk (a snapshot to plan from) and of its Simulator: the copy reads
+    its own MjData from then on, and both go on bit for bit alike under the same actions, a push included."""
+    task = nominal_task(randomization={**NO_RANDOMIZATION.model_dump(), "push": {"per_episode": 1}})
+    env = make(task)
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-0.3, 0.3, (120, env.n_actions)).astype(np.float32)
+    for a in actions[:40]:
+        obs, *_ = env.step(a)
+    twin = copy.deepcopy(env)
+    at_copy = obs.copy()
+    for a in actions[40:]:
+        obs, reward, terminated, _, info = env.step(a)
+        obs2, reward2, terminated2, _, info2 = twin.step(a)
+        np.testing.assert_array_equal(obs2, obs)
+        assert (reward2, terminated2, info2["x_position"]) == (reward, terminated, info["x_position"])
+        if terminated:
+            break
+    assert not np.array_equal(obs, at_copy)  # the copy moved on: its readings are not those of the copy's time
+    np.testing.assert_array_equal(twin.sim.joint_pos(), twin.sim.data.qpos[twin.sim.qadr])
 
 
 @pytest.mark.parametrize("deg", [-5.0, 5.0])

@@ -62,6 +62,10 @@ def judge_fall(
     return None
 
 
+#: The attributes :meth:`Simulator._bind_views` sets.
+_VIEWS = frozenset({"_qpos", "_qvel", "_qacc", "_sensordata", "_xpos", "_xquat", "_cvel", "_site_xpos", "_warnings"})
+
+
 class Simulator:
     """One robot in one MuJoCo world."""
 
@@ -80,12 +84,7 @@ class Simulator:
         self.terrain: Terrain = FLAT if terrain is None else terrain
         self.model = build_model(robot, mount, terrain=self.terrain) if model is None else model
         self.data = mujoco.MjData(self.model)
-        # Views of MjData's arrays, taken once (MjData never reallocates them): each attribute access through the
-        # bindings makes a new view, about a microsecond, and the env's step reads dozens of them.
-        d = self.data
-        self._qpos, self._qvel, self._qacc, self._sensordata = d.qpos, d.qvel, d.qacc, d.sensordata
-        self._xpos, self._xquat, self._cvel, self._site_xpos = d.xpos, d.xquat, d.cvel, d.site_xpos
-        self._warnings = d.warning.number
+        self._bind_views()
         self.qadr = _as_slice(joint_qpos_indices(self.model))
         self.dofadr = _as_slice(joint_dof_indices(self.model))
         self.waist_id = self.model.body(names.WAIST).id
@@ -126,6 +125,24 @@ class Simulator:
     @property
     def time(self) -> float:
         return float(self.data.time)
+
+    def _bind_views(self) -> None:
+        """Views of MjData's arrays, taken once (MjData never reallocates them): each attribute access through the
+        bindings makes a new view, about a microsecond, and the env's step reads dozens of them."""
+        d = self.data
+        self._qpos, self._qvel, self._qacc, self._sensordata = d.qpos, d.qvel, d.qacc, d.sensordata
+        self._xpos, self._xquat, self._cvel, self._site_xpos = d.xpos, d.xquat, d.cvel, d.site_xpos
+        self._warnings = d.warning.number
+
+    def __getstate__(self) -> dict[str, object]:
+        """Copies and pickles leave the views out: a copied array would no longer be the copied MjData's (a
+        ``copy.deepcopy`` of an env would read the state it was copied in for ever); :meth:`__setstate__` takes
+        them again from the new MjData."""
+        return {k: v for k, v in self.__dict__.items() if k not in _VIEWS}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     # ------------------------------------------------------------------ state accessors
     def joint_pos(self) -> NDArray[np.float64]:

@@ -1,0 +1,293 @@
+"""A push-recovery teacher and its student: the open-loop search of ``push_probe.py open-loop``, turned into a
+planner on top of a walking policy, and the policy taught what the planner found (docs/RESULTS.md, "Pushes").
+
+    .venv/bin/python benchmarks/push_teacher.py collect MODEL --scenarios 200 --seed 4000000 --out DATA.npz
+    .venv/bin/python benchmarks/push_teacher.py distill MODEL DATA.npz [DATA2.npz ...] --out STUDENT.zip
+
+``collect``: episodes of the walking task's pushed evaluation (nominal robot, friction U(0.5, 1.0), the command
+0.23 m/s, one push of ``--impulse`` N·s, ± x, at a random time mid-walk), on seeds ``--seed`` on (the evaluation's
+are 2,000,000 on, ``push_probe.py checkpoints --seed``'s 3,000,000 on). MODEL walks each episode up to its push.
+From there, with the true state (a copy of the env per candidate), a cross-entropy search looks for offsets to
+MODEL's actions (``--segments`` piecewise-constant segments of ``--segment-steps`` control steps, zero afterwards)
+after which the robot still stands ``--judged-steps`` control steps later; among the sequences that do, it prefers
+small offsets. When MODEL survives the push alone, no search is needed. Written: the actor's observations and the
+actions to learn (MODEL's mean action plus the offset) along the chosen recovery, and along the walk before the push
+(MODEL's own, every ``--anchor-every`` step, so that the student keeps walking as MODEL does).
+
+``distill``: MODEL's actor regressed on those pairs (mean squared error of its mean action, Adam), the critic and
+the exploration noise left as they are: a model zip that ``biped eval`` runs like any other.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def make_env(model_path: str, impulse: tuple[float, float]) -> Any:
+    """The pushed evaluation env of a walking-task policy, with pushes of ``impulse`` (N·s, a random sign)."""
+    from biped.envs import make_task_env
+    from biped.envs.walk_config import evaluation_task
+    from biped.gait.params import load_gait
+    from biped.rl.evaluate import load_actor
+    from biped.envs.walk_config import RangeModel
+
+    _, kw = load_actor(model_path)
+    task = evaluation_task(kw["task"], load_gait().speed, impulse[0], False)
+    r = task.randomization
+    push = r.push.model_copy(update={"impulse": RangeModel(low=impulse[0], high=impulse[1])})
+    kw["task"] = task.model_copy(update={"randomization": r.model_copy(update={"push": push})})
+    return make_task_env(kw).unwrapped
+
+
+class MeanActor:
+    """The policy's mean action (before the action box clips it), batched and jitted."""
+
+    def __init__(self, model: Any) -> None:
+        import jax
+
+        state = model.policy.actor_state
+        self.params = state.params
+        self._f = jax.jit(lambda p, o: state.apply_fn(p, o).mean())
+
+    def __call__(self, obs: NDArray[np.float32]) -> NDArray[np.float64]:
+        return np.asarray(self._f(self.params, np.atleast_2d(obs).astype(np.float32)), dtype=float)
+
+
+def rollouts(
+    snapshot: Any,
+    obs0: NDArray[np.float32],
+    actor: MeanActor,
+    offsets: NDArray[np.float64],
+    seg_steps: int,
+    judged: int,
+) -> tuple[NDArray[np.int64], NDArray[np.float32], NDArray[np.float64]]:
+    """Each offset sequence ``(segments, n_actions)`` of ``offsets`` from a copy of ``snapshot``: the control steps
+    survived (``judged`` if it stands at the end or the episode ends first), the observations and the actions to
+    learn (mean + offset) along each."""
+    n, segments, _ = offsets.shape
+    envs = [copy.deepcopy(snapshot) for _ in range(n)]
+    obs = np.repeat(obs0[None], n, 0)
+    alive = np.ones(n, bool)
+    survived = np.full(n, judged)
+    all_obs = np.zeros((n, judged, obs0.size), np.float32)
+    targets = np.zeros((n, judged, offsets.shape[2]))
+    for i in range(judged):
+        idx = np.flatnonzero(alive)
+        if idx.size == 0:
+            break
+        mean = actor(obs[idx])
+        target = mean + (offsets[idx, i // seg_steps] if i < segments * seg_steps else 0.0)
+        all_obs[idx, i], targets[idx, i] = obs[idx], target
+        for j, a in zip(idx, np.clip(target, -1.0, 1.0), strict=True):
+            obs[j], _, terminated, truncated, _ = envs[j].step(a.astype(np.float32))
+            if terminated:
+                alive[j], survived[j] = False, i
+            elif truncated:
+                alive[j] = False  # the episode's end before the judged time: it stood to the end
+    return survived, all_obs, targets
+
+
+def search(
+    snapshot: Any, obs0: NDArray[np.float32], actor: MeanActor, args: argparse.Namespace, rng: np.random.Generator
+) -> tuple[int, NDArray[np.float32] | None, NDArray[np.float64] | None, NDArray[np.float64] | None]:
+    """Cross-entropy search for an offset sequence that survives, the zero offset (MODEL alone) first. Returns the
+    rollouts spent and the chosen survivor's observations, targets and offsets (None: none found)."""
+    shape = (args.segments, snapshot.n_actions)
+    zero = np.zeros((1, *shape))
+    s, o, t = rollouts(snapshot, obs0, actor, zero, args.segment_steps, args.judged_steps)
+    if s[0] >= args.judged_steps:
+        return 1, o[0], t[0], zero[0]
+    mu, sd, spent = np.zeros(shape), np.full(shape, args.sigma), 1
+    for _ in range(args.iterations):
+        cand = mu + sd * rng.standard_normal((args.population, *shape))
+        s, o, t = rollouts(snapshot, obs0, actor, cand, args.segment_steps, args.judged_steps)
+        spent += args.population
+        size = (cand**2).mean(axis=(1, 2))
+        ok = np.flatnonzero(s >= args.judged_steps)
+        if ok.size:
+            best = ok[np.argmin(size[ok])]  # the smallest offsets that survive: the most consistent lessons
+            return spent, o[best], t[best], cand[best]
+        elite = cand[np.argsort(-s, kind="stable")[: max(2, args.population // 5)]]
+        mu, sd = elite.mean(0), elite.std(0) + 0.05
+    return spent, None, None, None
+
+
+def collect(args: argparse.Namespace) -> int:
+    from biped.rl.evaluate import load_actor
+
+    model, _ = load_actor(args.model)
+    actor = MeanActor(model)
+    env = make_env(args.model, (args.impulse[0], args.impulse[-1]))
+    rng = np.random.default_rng(args.seed)
+    obs_rows: list[NDArray[np.float32]] = []
+    target_rows: list[NDArray[np.float64]] = []
+    kind_rows: list[NDArray[np.int8]] = []  # 0 the walk before the push, 1 MODEL's own recovery, 2 the planner's
+    log = []
+    t_start = time.time()
+    for k in range(args.scenarios):
+        seed = args.seed + k
+        obs, _ = env.reset(seed=seed)
+        (push,) = env.pusher.pushes
+        done, steps, before_o, before_t = False, 0, [], []
+        while env.sim.time + env.control_dt <= push.t0 + 1e-9 and not done:
+            mean = actor(obs)[0]
+            if steps % args.anchor_every == 0:
+                before_o.append(obs.copy())
+                before_t.append(mean)
+            obs, _, terminated, truncated, _ = env.step(np.clip(mean, -1, 1).astype(np.float32))
+            done, steps = terminated or truncated, steps + 1
+        if done:  # a fall before the push (none expected on the nominal walk)
+            log.append({"seed": seed, "t_push": push.t0, "impulse": push.impulse, "result": "fell before the push"})
+            continue
+        t0 = time.time()
+        spent, o, t, off = search(env, obs, actor, args, rng)
+        row = {"seed": seed, "t_push": round(push.t0, 3), "impulse": round(push.impulse, 3), "rollouts": spent}
+        obs_rows.append(np.array(before_o, np.float32))
+        target_rows.append(np.array(before_t))
+        kind_rows.append(np.zeros(len(before_o), np.int8))
+        if o is None or t is None or off is None:
+            row["result"] = "not found"
+        else:
+            own = not off.any()
+            row["result"] = "policy survives" if own else "planned"
+            row["offset_rms"] = round(float(np.sqrt((off**2).mean())), 3)
+            obs_rows.append(o)
+            target_rows.append(t)
+            kind_rows.append(np.full(len(o), 1 if own else 2, np.int8))
+        row["s"] = round(time.time() - t0, 1)
+        print(json.dumps(row), flush=True)
+        log.append(row)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(
+        out,
+        obs=np.concatenate(obs_rows),
+        target=np.concatenate(target_rows),
+        kind=np.concatenate(kind_rows),
+    )
+    summary = {
+        "model": args.model,
+        "scenarios": args.scenarios,
+        "seed": args.seed,
+        "impulse_ns": args.impulse,
+        "search": {k: getattr(args, k) for k in ("population", "iterations", "sigma", "segments", "segment_steps")},
+        "judged_steps": args.judged_steps,
+        "policy_survives": sum(r["result"] == "policy survives" for r in log),
+        "planned": sum(r["result"] == "planned" for r in log),
+        "not_found": sum(r["result"] == "not found" for r in log),
+        "wall_s": round(time.time() - t_start, 1),
+        "scenarios_log": log,
+    }
+    out.with_suffix(".json").write_text(json.dumps(summary, indent=1))
+    print(json.dumps({k: v for k, v in summary.items() if k != "scenarios_log"}))
+    return 0
+
+
+def distill(args: argparse.Namespace) -> int:
+    import jax
+    import jax.numpy as jnp
+    import optax
+
+    from biped.rl.algos import save_model
+    from biped.rl.evaluate import load_actor
+
+    data = [np.load(p) for p in args.data]
+    obs = np.concatenate([d["obs"] for d in data]).astype(np.float32)
+    target = np.concatenate([d["target"] for d in data]).astype(np.float32)
+    kind = np.concatenate([d["kind"] for d in data])
+    weight = np.where(kind == 2, args.planned_weight, 1.0).astype(np.float32)
+    model, _ = load_actor(args.model)
+    state = model.policy.actor_state
+    apply = state.apply_fn
+
+    def loss_fn(params: Any, o: Any, t: Any, w: Any) -> Any:
+        err = apply(params, o).mean() - t
+        return (w[:, None] * err**2).sum() / (w.sum() * t.shape[1])
+
+    opt = optax.adam(args.lr)
+    params, opt_state = state.params, None
+    opt_state = opt.init(params)
+
+    @jax.jit
+    def update(params: Any, opt_state: Any, o: Any, t: Any, w: Any) -> tuple[Any, Any, Any]:
+        loss, grads = jax.value_and_grad(loss_fn)(params, o, t, w)
+        # the exploration noise (log_std) is PPO's business: no gradient reaches it
+        grads = jax.tree_util.tree_map_with_path(
+            lambda path, g: jnp.zeros_like(g) if "log_std" in jax.tree_util.keystr(path) else g, grads
+        )
+        updates, opt_state = opt.update(grads, opt_state, params)
+        return optax.apply_updates(params, updates), opt_state, loss
+
+    rng = np.random.default_rng(args.seed)
+    n = len(obs)
+    print(
+        json.dumps(
+            {
+                "pairs": n,
+                "planned": int((kind == 2).sum()),
+                "own_recovery": int((kind == 1).sum()),
+                "walk": int((kind == 0).sum()),
+            }
+        )
+    )
+    first = float(loss_fn(params, obs[:4096], target[:4096], weight[:4096]))
+    for epoch in range(args.epochs):
+        perm = rng.permutation(n)
+        losses = []
+        for b in range(0, n, args.batch):
+            i = perm[b : b + args.batch]
+            params, opt_state, loss = update(params, opt_state, obs[i], target[i], weight[i])
+            losses.append(float(loss))
+        if epoch % 10 == 0 or epoch == args.epochs - 1:
+            print(json.dumps({"epoch": epoch, "loss": round(float(np.mean(losses)), 5)}), flush=True)
+    print(json.dumps({"loss_before": round(first, 5)}))
+    model.policy.actor_state = state.replace(params=params)
+    save_model(model, args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def main() -> int:
+    from biped.cli.common import int_in_range
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    c = sub.add_parser("collect")
+    c.add_argument("model")
+    c.add_argument("--scenarios", type=int_in_range("--scenarios", 1), default=200)
+    c.add_argument("--seed", type=int_in_range("--seed", 0), default=4_000_000)
+    c.add_argument("--impulse", type=float, nargs="+", default=[1.8, 2.4], help="N·s: one value, or LOW HIGH")
+    c.add_argument("--population", type=int_in_range("--population", 2), default=24)
+    c.add_argument("--iterations", type=int_in_range("--iterations", 1), default=6)
+    c.add_argument("--sigma", type=float, default=0.5, help="initial offset std, action units")
+    c.add_argument("--segments", type=int_in_range("--segments", 1), default=6)
+    c.add_argument("--segment-steps", type=int_in_range("--segment-steps", 1), default=8)
+    c.add_argument("--judged-steps", type=int_in_range("--judged-steps", 1), default=125)
+    c.add_argument("--anchor-every", type=int_in_range("--anchor-every", 1), default=3)
+    c.add_argument("--out", required=True)
+    d = sub.add_parser("distill")
+    d.add_argument("model")
+    d.add_argument("data", nargs="+")
+    d.add_argument("--epochs", type=int_in_range("--epochs", 1), default=40)
+    d.add_argument("--batch", type=int_in_range("--batch", 1), default=256)
+    d.add_argument("--lr", type=float, default=1e-4)
+    d.add_argument("--planned-weight", type=float, default=1.0, help="weight of the planner's pairs")
+    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--out", required=True)
+    args = p.parse_args()
+    return collect(args) if args.cmd == "collect" else distill(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
