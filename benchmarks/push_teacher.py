@@ -37,10 +37,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def make_env(model_path: str, impulse: tuple[float, float]) -> Any:
     """The pushed evaluation env of a walking-task policy, with pushes of ``impulse`` (N·s, a random sign)."""
     from biped.envs import make_task_env
-    from biped.envs.walk_config import evaluation_task
+    from biped.envs.walk_config import RangeModel, evaluation_task
     from biped.gait.params import load_gait
     from biped.rl.evaluate import load_actor
-    from biped.envs.walk_config import RangeModel
 
     _, kw = load_actor(model_path)
     task = evaluation_task(kw["task"], load_gait().speed, impulse[0], False)
@@ -101,25 +100,29 @@ def rollouts(
 def search(
     snapshot: Any, obs0: NDArray[np.float32], actor: MeanActor, args: argparse.Namespace, rng: np.random.Generator
 ) -> tuple[int, NDArray[np.float32] | None, NDArray[np.float64] | None, NDArray[np.float64] | None]:
-    """Cross-entropy search for an offset sequence that survives, the zero offset (MODEL alone) first. Returns the
-    rollouts spent and the chosen survivor's observations, targets and offsets (None: none found)."""
+    """Cross-entropy search for an offset sequence that survives, the zero offset (MODEL alone) first. The elite
+    are the survivors with the smallest offsets (then the longest survivals); after ``--min-iterations`` rounds the
+    search stops as soon as the distribution's mean survives, and that mean is the lesson: an average of many
+    survivors, not one lucky draw. Returns the rollouts spent and the lesson's observations, targets and offsets
+    (None: no mean survived)."""
     shape = (args.segments, snapshot.n_actions)
-    zero = np.zeros((1, *shape))
-    s, o, t = rollouts(snapshot, obs0, actor, zero, args.segment_steps, args.judged_steps)
+    mu = np.zeros(shape)
+    s, o, t = rollouts(snapshot, obs0, actor, mu[None], args.segment_steps, args.judged_steps)
     if s[0] >= args.judged_steps:
-        return 1, o[0], t[0], zero[0]
-    mu, sd, spent = np.zeros(shape), np.full(shape, args.sigma), 1
-    for _ in range(args.iterations):
+        return 1, o[0], t[0], mu
+    sd, spent = np.full(shape, args.sigma), 1
+    n_elite = max(2, args.population // 5)
+    for it in range(args.iterations):
         cand = mu + sd * rng.standard_normal((args.population, *shape))
-        s, o, t = rollouts(snapshot, obs0, actor, cand, args.segment_steps, args.judged_steps)
-        spent += args.population
+        s, _, _ = rollouts(snapshot, obs0, actor, cand, args.segment_steps, args.judged_steps)
         size = (cand**2).mean(axis=(1, 2))
-        ok = np.flatnonzero(s >= args.judged_steps)
-        if ok.size:
-            best = ok[np.argmin(size[ok])]  # the smallest offsets that survive: the most consistent lessons
-            return spent, o[best], t[best], cand[best]
-        elite = cand[np.argsort(-s, kind="stable")[: max(2, args.population // 5)]]
-        mu, sd = elite.mean(0), elite.std(0) + 0.05
+        order = np.lexsort((np.where(s >= args.judged_steps, size, -s), s < args.judged_steps))
+        elite = cand[order[:n_elite]]
+        mu, sd = elite.mean(0), elite.std(0) + 0.02
+        s, o, t = rollouts(snapshot, obs0, actor, mu[None], args.segment_steps, args.judged_steps)
+        spent += args.population + 1
+        if it + 1 >= args.min_iterations and s[0] >= args.judged_steps:
+            return spent, o[0], t[0], mu
     return spent, None, None, None
 
 
@@ -270,6 +273,7 @@ def main() -> int:
     c.add_argument("--impulse", type=float, nargs="+", default=[1.8, 2.4], help="N·s: one value, or LOW HIGH")
     c.add_argument("--population", type=int_in_range("--population", 2), default=24)
     c.add_argument("--iterations", type=int_in_range("--iterations", 1), default=6)
+    c.add_argument("--min-iterations", type=int_in_range("--min-iterations", 1), default=2)
     c.add_argument("--sigma", type=float, default=0.5, help="initial offset std, action units")
     c.add_argument("--segments", type=int_in_range("--segments", 1), default=6)
     c.add_argument("--segment-steps", type=int_in_range("--segment-steps", 1), default=8)
