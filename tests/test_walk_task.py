@@ -284,7 +284,8 @@ def test_a_copied_env_steps_on_exactly_as_the_original() -> None:
         if terminated:
             break
     assert not np.array_equal(obs, at_copy)  # the copy moved on: its readings are not those of the copy's time
-    np.testing.assert_array_equal(twin.sim.joint_pos(), twin.sim.data.qpos[twin.sim.qadr])
+    sim = mj(twin)
+    np.testing.assert_array_equal(sim.joint_pos(), sim.data.qpos[sim.qadr])
 
 
 @pytest.mark.parametrize("deg", [-5.0, 5.0])
