@@ -9,10 +9,15 @@ planner on top of a walking policy, and the policy taught what the planner found
 are 2,000,000 on, ``push_probe.py checkpoints --seed``'s 3,000,000 on). MODEL walks each episode up to its push.
 From there, with the true state (a copy of the env per candidate), a cross-entropy search looks for offsets to
 MODEL's actions (``--segments`` piecewise-constant segments of ``--segment-steps`` control steps, zero afterwards)
-after which the robot still stands ``--judged-steps`` control steps later; among the sequences that do, it prefers
-small offsets. When MODEL survives the push alone, no search is needed. Written: the actor's observations and the
-actions to learn (MODEL's mean action plus the offset) along the chosen recovery, and along the walk before the push
-(MODEL's own, every ``--anchor-every`` step, so that the student keeps walking as MODEL does).
+after which the robot still stands ``--judged-steps`` control steps later. Its elite are the survivors with the
+smallest offsets, and the lesson is the elite's mean once that mean survives itself (after ``--min-iterations``
+rounds at least). When MODEL survives the push alone, no search is needed. Written (``--out``, and a JSON summary
+beside it with one row per push): the actor's observations and the actions to learn (MODEL's mean action plus the
+offset) along the lesson, and along the walk before the push (MODEL's own, every ``--anchor-every`` step, so that
+the student keeps walking as MODEL does).
+
+The planner knows what no robot does (the exact state, and a simulator to try 25-321 futures per push): it is a
+teacher and a measure of what the action space allows, not a controller.
 
 ``distill``: MODEL's actor regressed on those pairs (mean squared error of its mean action, Adam), the critic and
 the exploration noise left as they are: a model zip that ``biped eval`` runs like any other.
@@ -31,17 +36,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def make_env(model_path: str, impulse: tuple[float, float]) -> Any:
     """The pushed evaluation env of a walking-task policy, with pushes of ``impulse`` (N·s, a random sign)."""
     from biped.envs import make_task_env
     from biped.envs.walk_config import RangeModel, evaluation_task
+    from biped.errors import ConfigError
     from biped.gait.params import load_gait
     from biped.rl.evaluate import load_actor
 
     _, kw = load_actor(model_path)
+    if "task" not in kw:
+        raise ConfigError(f"{model_path}: not a walking-task policy (the paper's has no push evaluation)")
     task = evaluation_task(kw["task"], load_gait().speed, impulse[0], False)
     r = task.randomization
     push = r.push.model_copy(update={"impulse": RangeModel(low=impulse[0], high=impulse[1])})
@@ -202,9 +208,13 @@ def distill(args: argparse.Namespace) -> int:
     import jax.numpy as jnp
     import optax
 
+    from biped.errors import ConfigError
     from biped.rl.algos import save_model
     from biped.rl.evaluate import load_actor
 
+    for path in args.data:
+        if not Path(path).is_file():
+            raise ConfigError(f"{path}: no such data file (push_teacher.py collect writes them)")
     data = [np.load(p) for p in args.data]
     obs = np.concatenate([d["obs"] for d in data]).astype(np.float32)
     target = np.concatenate([d["target"] for d in data]).astype(np.float32)
@@ -262,7 +272,8 @@ def distill(args: argparse.Namespace) -> int:
 
 
 def main() -> int:
-    from biped.cli.common import int_in_range
+    from biped.cli.common import bounded_float, int_in_range
+    from biped.errors import BipedError
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -270,11 +281,15 @@ def main() -> int:
     c.add_argument("model")
     c.add_argument("--scenarios", type=int_in_range("--scenarios", 1), default=200)
     c.add_argument("--seed", type=int_in_range("--seed", 0), default=4_000_000)
-    c.add_argument("--impulse", type=float, nargs="+", default=[1.8, 2.4], help="N·s: one value, or LOW HIGH")
+    c.add_argument(
+        "--impulse", type=bounded_float("--impulse", 0.0), nargs="+", default=[1.8, 2.4], help="N·s: one, or LOW HIGH"
+    )
     c.add_argument("--population", type=int_in_range("--population", 2), default=24)
     c.add_argument("--iterations", type=int_in_range("--iterations", 1), default=6)
     c.add_argument("--min-iterations", type=int_in_range("--min-iterations", 1), default=2)
-    c.add_argument("--sigma", type=float, default=0.5, help="initial offset std, action units")
+    c.add_argument(
+        "--sigma", type=bounded_float("--sigma", 0.0, 2.0), default=0.5, help="initial offset std, action units"
+    )
     c.add_argument("--segments", type=int_in_range("--segments", 1), default=6)
     c.add_argument("--segment-steps", type=int_in_range("--segment-steps", 1), default=8)
     c.add_argument("--judged-steps", type=int_in_range("--judged-steps", 1), default=125)
@@ -285,12 +300,23 @@ def main() -> int:
     d.add_argument("data", nargs="+")
     d.add_argument("--epochs", type=int_in_range("--epochs", 1), default=40)
     d.add_argument("--batch", type=int_in_range("--batch", 1), default=256)
-    d.add_argument("--lr", type=float, default=1e-4)
-    d.add_argument("--planned-weight", type=float, default=1.0, help="weight of the planner's pairs")
-    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--lr", type=bounded_float("--lr", 0.0, 1.0), default=1e-4)
+    d.add_argument(
+        "--planned-weight",
+        type=bounded_float("--planned-weight", 0.0),
+        default=1.0,
+        help="weight of the planner's pairs",
+    )
+    d.add_argument("--seed", type=int_in_range("--seed", 0), default=0)
     d.add_argument("--out", required=True)
     args = p.parse_args()
-    return collect(args) if args.cmd == "collect" else distill(args)
+    if args.cmd == "collect" and (len(args.impulse) > 2 or args.impulse[0] > args.impulse[-1]):
+        p.error(f"--impulse: one value, or LOW HIGH with LOW <= HIGH (got {args.impulse})")
+    try:
+        return collect(args) if args.cmd == "collect" else distill(args)
+    except BipedError as err:
+        print(f"push_teacher: error: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
