@@ -76,17 +76,19 @@ def rollouts(
     offsets: NDArray[np.float64],
     seg_steps: int,
     judged: int,
+    noise: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.float32], NDArray[np.float64]]:
     """Each offset sequence ``(segments, n_actions)`` of ``offsets`` from a copy of ``snapshot``: the control steps
     survived (``judged`` if it stands at the end or the episode ends first), the observations and the actions to
-    learn (mean + offset) along each."""
+    learn (mean + offset) along each (NaN where it had fallen or ended). ``noise`` ``(n, judged, n_actions)``:
+    added to the actions executed, not to those to learn (an imitation's error, as DART injects it)."""
     n, segments, _ = offsets.shape
     envs = [copy.deepcopy(snapshot) for _ in range(n)]
     obs = np.repeat(obs0[None], n, 0)
     alive = np.ones(n, bool)
     survived = np.full(n, judged)
-    all_obs = np.zeros((n, judged, obs0.size), np.float32)
-    targets = np.zeros((n, judged, offsets.shape[2]))
+    all_obs = np.full((n, judged, obs0.size), np.nan, np.float32)
+    targets = np.full((n, judged, offsets.shape[2]), np.nan)
     for i in range(judged):
         idx = np.flatnonzero(alive)
         if idx.size == 0:
@@ -94,7 +96,8 @@ def rollouts(
         mean = actor(obs[idx])
         target = mean + (offsets[idx, i // seg_steps] if i < segments * seg_steps else 0.0)
         all_obs[idx, i], targets[idx, i] = obs[idx], target
-        for j, a in zip(idx, np.clip(target, -1.0, 1.0), strict=True):
+        executed = target if noise is None else target + noise[idx, i]
+        for j, a in zip(idx, np.clip(executed, -1.0, 1.0), strict=True):
             obs[j], _, terminated, truncated, _ = envs[j].step(a.astype(np.float32))
             if terminated:
                 alive[j], survived[j] = False, i
@@ -109,26 +112,42 @@ def search(
     """Cross-entropy search for an offset sequence that survives, the zero offset (MODEL alone) first. The elite
     are the survivors with the smallest offsets (then the longest survivals); after ``--min-iterations`` rounds the
     search stops as soon as the distribution's mean survives, and that mean is the lesson: an average of many
-    survivors, not one lucky draw. Returns the rollouts spent and the lesson's observations, targets and offsets
-    (None: no mean survived)."""
-    shape = (args.segments, snapshot.n_actions)
+    survivors, not one lucky draw. With ``--replicas K``, every candidate is rolled out K times with
+    ``--action-noise`` on its executed actions and survives only if all K do; the lesson's K noisy rollouts are all
+    kept. Returns the rollouts spent and the lesson's observations, targets (stacked over the replicas) and
+    offsets (None: no mean survived)."""
+    shape, k = (args.segments, snapshot.n_actions), args.replicas
+
+    def judge(cand: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float32], NDArray[np.float64]]:
+        reps = np.repeat(cand, k, 0)
+        noise = None
+        if args.action_noise > 0:
+            noise = args.action_noise * rng.standard_normal((len(reps), args.judged_steps, shape[1]))
+        s, o, t = rollouts(snapshot, obs0, actor, reps, args.segment_steps, args.judged_steps, noise)
+        return s.reshape(len(cand), k).min(1), o, t
+
+    def lesson(o: NDArray[np.float32], t: NDArray[np.float64]) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
+        o, t = o.reshape(-1, o.shape[-1]), t.reshape(-1, t.shape[-1])
+        kept = ~np.isnan(o).any(1)  # the steps after an episode's end (a push late in it) hold nothing
+        return o[kept], t[kept]
+
     mu = np.zeros(shape)
-    s, o, t = rollouts(snapshot, obs0, actor, mu[None], args.segment_steps, args.judged_steps)
+    s, o, t = judge(mu[None])
     if s[0] >= args.judged_steps:
-        return 1, o[0], t[0], mu
-    sd, spent = np.full(shape, args.sigma), 1
+        return k, *lesson(o, t), mu
+    sd, spent = np.full(shape, args.sigma), k
     n_elite = max(2, args.population // 5)
     for it in range(args.iterations):
         cand = mu + sd * rng.standard_normal((args.population, *shape))
-        s, _, _ = rollouts(snapshot, obs0, actor, cand, args.segment_steps, args.judged_steps)
+        s, _, _ = judge(cand)
         size = (cand**2).mean(axis=(1, 2))
         order = np.lexsort((np.where(s >= args.judged_steps, size, -s), s < args.judged_steps))
         elite = cand[order[:n_elite]]
         mu, sd = elite.mean(0), elite.std(0) + 0.02
-        s, o, t = rollouts(snapshot, obs0, actor, mu[None], args.segment_steps, args.judged_steps)
-        spent += args.population + 1
+        s, o, t = judge(mu[None])
+        spent += (args.population + 1) * k
         if it + 1 >= args.min_iterations and s[0] >= args.judged_steps:
-            return spent, o[0], t[0], mu
+            return spent, *lesson(o, t), mu
     return spent, None, None, None
 
 
@@ -292,6 +311,13 @@ def main() -> int:
     )
     c.add_argument("--segments", type=int_in_range("--segments", 1), default=6)
     c.add_argument("--segment-steps", type=int_in_range("--segment-steps", 1), default=8)
+    c.add_argument("--replicas", type=int_in_range("--replicas", 1), default=1, help="noisy rollouts per candidate")
+    c.add_argument(
+        "--action-noise",
+        type=bounded_float("--action-noise", 0.0, 1.0, lo_open=False),
+        default=0.0,
+        help="std of the noise on the executed actions with --replicas, action units",
+    )
     c.add_argument("--judged-steps", type=int_in_range("--judged-steps", 1), default=125)
     c.add_argument("--anchor-every", type=int_in_range("--anchor-every", 1), default=3)
     c.add_argument("--out", required=True)
