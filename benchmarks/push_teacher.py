@@ -55,6 +55,20 @@ def make_env(model_path: str, impulse: tuple[float, float]) -> Any:
     return make_task_env(kw).unwrapped
 
 
+#: The ``collect`` flags that define the search, written in its summary.
+SEARCH_KEYS = (
+    "population",
+    "iterations",
+    "min_iterations",
+    "sigma",
+    "segments",
+    "segment_steps",
+    "replicas",
+    "action_noise",
+    "anchor_every",
+)
+
+
 class MeanActor:
     """The policy's mean action (before the action box clips it), batched and jitted."""
 
@@ -209,7 +223,7 @@ def collect(args: argparse.Namespace) -> int:
         "scenarios": args.scenarios,
         "seed": args.seed,
         "impulse_ns": args.impulse,
-        "search": {k: getattr(args, k) for k in ("population", "iterations", "sigma", "segments", "segment_steps")},
+        "search": {k: getattr(args, k) for k in SEARCH_KEYS},
         "judged_steps": args.judged_steps,
         "policy_survives": sum(r["result"] == "policy survives" for r in log),
         "planned": sum(r["result"] == "planned" for r in log),
