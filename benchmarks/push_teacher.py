@@ -166,9 +166,12 @@ def search(
 
 
 def collect(args: argparse.Namespace) -> int:
+    from biped.errors import ConfigError
     from biped.rl.evaluate import load_actor
 
     model, _ = load_actor(args.model)
+    if not hasattr(getattr(model, "policy", None), "actor_state"):
+        raise ConfigError(f"{args.model}: collect needs an SBX (JAX) policy zip, as the walking task trains")
     actor = MeanActor(model)
     env = make_env(args.model, (args.impulse[0], args.impulse[-1]))
     rng = np.random.default_rng(args.seed)
@@ -253,7 +256,12 @@ def distill(args: argparse.Namespace) -> int:
     target = np.concatenate([d["target"] for d in data]).astype(np.float32)
     kind = np.concatenate([d["kind"] for d in data])
     weight = np.where(kind == 2, args.planned_weight, 1.0).astype(np.float32)
-    model, _ = load_actor(args.model)
+    model, kw = load_actor(args.model)
+    if "task" not in kw or not hasattr(getattr(model, "policy", None), "actor_state"):
+        raise ConfigError(f"{args.model}: distill needs a walking-task policy zip trained with SBX")
+    width = int(np.prod(model.observation_space.shape))
+    if obs.shape[1] != width:
+        raise ConfigError(f"{args.data[0]}: observations of {obs.shape[1]} entries, {args.model} takes {width}")
     state = model.policy.actor_state
     apply = state.apply_fn
 
