@@ -62,8 +62,9 @@ def test_poses_after_a_step_match_the_new_state(robot: RobotConfig) -> None:
     sim.reset(CROUCH)
     for _ in range(50):
         sim.step(np.full(6, 2.0))
-    soles, com, waist = sim.sole_positions(), sim.com_pos(), sim.waist_pos()
+    soles, com, waist, tau = sim.sole_positions(), sim.com_pos(), sim.waist_pos(), sim.joint_torque()
     sim.forward()  # a full forward pass of the same state must change nothing
+    np.testing.assert_array_equal(sim.joint_torque(), tau)  # still the last step's torque
     np.testing.assert_allclose(sim.sole_positions(), soles, atol=1e-12)
     np.testing.assert_allclose(sim.com_pos(), com, atol=1e-12)
     np.testing.assert_allclose(sim.waist_pos(), waist, atol=1e-12)

@@ -62,10 +62,6 @@ def judge_fall(
     return None
 
 
-#: The attributes :meth:`Simulator._bind_views` sets.
-_VIEWS = frozenset({"_qpos", "_qvel", "_qacc", "_sensordata", "_xpos", "_xquat", "_cvel", "_site_xpos", "_warnings"})
-
-
 class Simulator:
     """One robot in one MuJoCo world."""
 
@@ -134,13 +130,9 @@ class Simulator:
         self._xpos, self._xquat, self._cvel, self._site_xpos = d.xpos, d.xquat, d.cvel, d.site_xpos
         self._warnings = d.warning.number
 
-    def __getstate__(self) -> dict[str, object]:
-        """Copies and pickles leave the views out: a copied array would no longer be the copied MjData's (a
-        ``copy.deepcopy`` of an env would read the state it was copied in for ever); :meth:`__setstate__` takes
-        them again from the new MjData."""
-        return {k: v for k, v in self.__dict__.items() if k not in _VIEWS}
-
     def __setstate__(self, state: dict[str, object]) -> None:
+        """A copy or unpickled Simulator takes its views again from its own MjData: the copied arrays are no longer
+        views of it (a ``copy.deepcopy`` of an env would read the state it was copied in for ever)."""
         self.__dict__.update(state)
         self._bind_views()
 
@@ -343,11 +335,8 @@ class Simulator:
             self.data.qpos[3:7] = [np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0]
         mujoco.mj_kinematics(self.model, self.data)
         self.data.qpos[zi] -= self.lowest_foot_point()
-        mujoco.mj_forward(self.model, self.data)
-        # mj_forward evaluated the servos at ctrl = 0 (a reference of 0 rad: the stall torque on every bent joint),
-        # a torque no step applies: no step taken, no motor torque (as the PyBullet engine reads). mj_step2
-        # computes qfrc_actuator afresh, so the physics is unchanged.
-        self.data.qfrc_actuator[:] = 0.0
+        self.data.qfrc_actuator[:] = 0.0  # no step taken, no motor torque (as the PyBullet engine reads)
+        self.forward()
 
     def lowest_foot_point(self) -> float:
         """Height of the lowest corner of the two foot boxes, m (negative: inside the floor). Needs current
@@ -360,8 +349,13 @@ class Simulator:
         return lowest
 
     def forward(self) -> None:
-        """Recompute every derived quantity after editing ``data.qpos``/``qvel`` by hand."""
+        """Recompute every derived quantity after editing ``data.qpos``/``qvel`` by hand, but the motor torque:
+        :meth:`joint_torque` stays the last step's. ``mj_forward`` would evaluate the servos at the edited state and
+        the current ctrl (after :meth:`reset`, ctrl = 0: a reference of 0 rad, the stall torque on every bent joint),
+        a torque no step applied. ``mj_step2`` computes ``qfrc_actuator`` afresh, so the physics is unchanged."""
+        last = self.data.qfrc_actuator.copy()
         mujoco.mj_forward(self.model, self.data)
+        self.data.qfrc_actuator[:] = last
 
     def step(self, command: ArrayLike, n: int = 1) -> None:
         """Hold the joints' drive commands (``ctrl`` of the drive actuators, N·m; with zero servo gains, as after
