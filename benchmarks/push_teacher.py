@@ -37,15 +37,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 
-def make_env(model_path: str, impulse: tuple[float, float]) -> Any:
-    """The pushed evaluation env of a walking-task policy, with pushes of ``impulse`` (N·s, a random sign)."""
+def make_env(model_path: str, kw: dict[str, Any], impulse: tuple[float, float]) -> Any:
+    """The pushed evaluation env of a walking-task policy (``kw``: its env keywords), with pushes of ``impulse``
+    (N·s, a random sign)."""
     from biped.envs import make_task_env
     from biped.envs.walk_config import RangeModel, evaluation_task
     from biped.errors import ConfigError
     from biped.gait.params import load_gait
-    from biped.rl.evaluate import load_actor
 
-    _, kw = load_actor(model_path)
     if "task" not in kw:
         raise ConfigError(f"{model_path}: not a walking-task policy (the paper's has no push evaluation)")
     task = evaluation_task(kw["task"], load_gait().speed, impulse[0], False)
@@ -169,11 +168,11 @@ def collect(args: argparse.Namespace) -> int:
     from biped.errors import ConfigError
     from biped.rl.evaluate import load_actor
 
-    model, _ = load_actor(args.model)
+    model, kw = load_actor(args.model)
     if not hasattr(getattr(model, "policy", None), "actor_state"):
         raise ConfigError(f"{args.model}: collect needs an SBX (JAX) policy zip, as the walking task trains")
     actor = MeanActor(model)
-    env = make_env(args.model, (args.impulse[0], args.impulse[-1]))
+    env = make_env(args.model, kw, (args.impulse[0], args.impulse[-1]))
     rng = np.random.default_rng(args.seed)
     obs_rows: list[NDArray[np.float32]] = []
     target_rows: list[NDArray[np.float64]] = []
@@ -270,8 +269,9 @@ def distill(args: argparse.Namespace) -> int:
         return (w[:, None] * err**2).sum() / (w.sum() * t.shape[1])
 
     opt = optax.adam(args.lr)
-    params, opt_state = state.params, None
+    params = state.params
     opt_state = opt.init(params)
+    whole_loss = jax.jit(loss_fn)  # on every pair at once, before and after
 
     @jax.jit
     def update(params: Any, opt_state: Any, o: Any, t: Any, w: Any) -> tuple[Any, Any, Any]:
@@ -295,7 +295,7 @@ def distill(args: argparse.Namespace) -> int:
             }
         )
     )
-    first = float(loss_fn(params, obs[:4096], target[:4096], weight[:4096]))
+    print(json.dumps({"loss_before": round(float(whole_loss(params, obs, target, weight)), 5)}))
     for epoch in range(args.epochs):
         perm = rng.permutation(n)
         losses = []
@@ -305,7 +305,7 @@ def distill(args: argparse.Namespace) -> int:
             losses.append(float(loss))
         if epoch % 10 == 0 or epoch == args.epochs - 1:
             print(json.dumps({"epoch": epoch, "loss": round(float(np.mean(losses)), 5)}), flush=True)
-    print(json.dumps({"loss_before": round(first, 5)}))
+    print(json.dumps({"loss_after": round(float(whole_loss(params, obs, target, weight)), 5)}))
     model.policy.actor_state = state.replace(params=params)
     save_model(model, args.out)
     print(f"wrote {args.out}")
