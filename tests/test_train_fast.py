@@ -180,3 +180,32 @@ def test_a_time_limit_ends_the_run_as_finished(tmp_path: Path) -> None:
     train(tiny("ddpg", timesteps=100_000, time_limit_s=30.0), late, progress=False, started=time.time() - 40.0)
     info = json.loads((late / "run.json").read_text())
     assert info["status"] == "finished" and info["timesteps"] <= 2 and info["wall_s_total"] >= 40.0
+
+
+def test_a_resumed_run_keeps_its_evaluations_aligned_when_a_kill_cut_one_short(tmp_path: Path) -> None:
+    """The evaluations file a run resumes from may hold evaluations without their wall time and falls (a kill
+    between SB3's save and ours did that, or a run from before they were recorded): they keep NaN, every array
+    keeps one entry per evaluation, and the sweep report draws its curves from the evaluations that have them."""
+    from biped.sweep.report import TrialRecord, analyse
+
+    run = tmp_path / "run"
+    train(tiny("ddpg", backend="sbx", timesteps=200, eval_freq=100, checkpoint_freq=200), run, progress=False)
+    npz = run / "eval" / "evaluations.npz"
+    with np.load(npz) as z:
+        assert list(z["timesteps"]) == [100, 200] and len(z["wall_s"]) == len(z["fell"]) == 2
+        cut = {k: z[k] for k in ("timesteps", "results", "ep_lengths")}
+        np.savez(npz, **cut, wall_s=z["wall_s"][:1], fell=z["fell"][:1])  # the second one's wall and falls lost
+    assert (run / "eval" / ".sb3_evaluations.npz").is_file()  # SB3's own copy goes beside, never over ours
+    resume(run, timesteps=300, progress=False)
+    with np.load(npz) as z:
+        steps, wall, fell = z["timesteps"], z["wall_s"], z["fell"]
+        returns = z["results"].mean(axis=1)
+    assert list(steps) == [100, 200, 300] and len(wall) == len(fell) == 3
+    assert np.isfinite(wall[[0, 2]]).all() and np.isnan(wall[1]) and np.isnan(fell[1]).all()
+    assert wall[2] > wall[0] and np.isfinite(fell[[0, 2]]).all()
+
+    rec = TrialRecord("t", "g", 0, "finished", 300, 300, 1.0, steps.astype(float), wall, returns, fell.mean(axis=1))
+    (g,) = analyse([rec, rec], reps=50)
+    assert g.by_wall is not None and g.by_wall.x[0] == wall[0] and g.by_wall.x[-1] == wall[2]
+    assert g.falls_by_steps is not None and np.isfinite(g.falls_by_steps.mean).all()
+    assert g.final.fall_mean == pytest.approx(fell[2].mean())

@@ -4,6 +4,7 @@ bar, and stopping on a signal."""
 from __future__ import annotations
 
 import csv
+import io
 import re
 import sys
 import time
@@ -19,6 +20,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from tqdm import tqdm
 
 from biped.envs.rewards import TERM_KEYS
+from biped.io import atomic_write_bytes
 from biped.rl.algos import save_model
 
 
@@ -171,10 +173,19 @@ class FixedSeedEvalCallback(EvalCallback):
     """SB3's :class:`EvalCallback`, but every evaluation replays the same episodes (same seeds, so the same initial
     noise and frictions), a resumed run keeps the earlier evaluations in ``evaluations.npz``, and each evaluation
     also records the training wall time at which it was made (``wall_s``, s since the run started, summed over
-    sessions) and its fall share (``fell``, per episode)."""
+    sessions) and its fall share (``fell``, per episode).
+
+    ``evaluations.npz`` has one writer, this callback, and is replaced whole (written beside, then renamed): SB3's
+    own copy, without the wall times and falls, goes to ``.sb3_evaluations.npz``. A kill between two writes of the
+    same file, or in the middle of one, could otherwise leave evaluations without their wall time (and the arrays
+    of unequal length once the run resumed) or a file that no longer loads. Evaluations a file holds without a wall
+    time or falls (a run from before they were recorded) keep NaN for them."""
 
     def __init__(self, eval_env: VecEnv, eval_seed: int, **kwargs: Any) -> None:
         super().__init__(eval_env, **kwargs)
+        self.npz_path: str | None = None if self.log_path is None else self.log_path + ".npz"
+        if self.log_path is not None:  # where SB3's base class saves its own record: never read
+            self.log_path = str(Path(self.log_path).with_name(".sb3_evaluations"))
         self.eval_seed = eval_seed
         self.evaluations_wall: list[float] = []
         self.evaluations_fell: list[list[float]] = []
@@ -185,16 +196,18 @@ class FixedSeedEvalCallback(EvalCallback):
         with warnings.catch_warnings():  # one eval env in this process, N training envs in subprocesses: intended
             warnings.filterwarnings("ignore", "Training and eval env are not of the same type")
             super()._init_callback()
-        if self.log_path is not None and Path(self.log_path + ".npz").is_file():
-            with np.load(self.log_path + ".npz") as old:
+        if self.npz_path is not None and Path(self.npz_path).is_file():
+            with np.load(self.npz_path) as old:
                 keep = old["timesteps"] <= self.model.num_timesteps
+                n = int(keep.sum())
                 self.evaluations_timesteps = [int(t) for t in old["timesteps"][keep]]
                 self.evaluations_results = [list(r) for r in old["results"][keep]]
                 self.evaluations_length = [list(r) for r in old["ep_lengths"][keep]]
-                if "wall_s" in old:
-                    self.evaluations_wall = [float(w) for w in old["wall_s"][keep]]
-                    self.evaluations_fell = [list(f) for f in old["fell"][keep]]
-                    self._wall0 = self.evaluations_wall[-1] if self.evaluations_wall else 0.0
+                wall = [float(w) for w in old["wall_s"][keep[: len(old["wall_s"])]]] if "wall_s" in old else []
+                fell = [list(f) for f in old["fell"][keep[: len(old["fell"])]]] if "fell" in old else []
+                self.evaluations_wall = wall + [float("nan")] * (n - len(wall))
+                self.evaluations_fell = fell + [[float("nan")] * self.n_eval_episodes] * (n - len(fell))
+                self._wall0 = max((w for w in wall if np.isfinite(w)), default=0.0)
             if self.evaluations_results:
                 self.best_mean_reward = float(max(np.mean(r) for r in self.evaluations_results))
 
@@ -207,17 +220,19 @@ class FixedSeedEvalCallback(EvalCallback):
             self._fell: list[float] = []
         n = len(self.evaluations_timesteps)
         keep_going = super()._on_step()
-        if len(self.evaluations_timesteps) > n and self.log_path is not None:
+        if len(self.evaluations_timesteps) > n and self.npz_path is not None:
             self.evaluations_wall.append(self._wall0 + time.time() - self._t0)
             self.evaluations_fell.append(self._fell)
+            buf = io.BytesIO()
             np.savez(
-                self.log_path,
+                buf,
                 timesteps=self.evaluations_timesteps,
                 results=self.evaluations_results,
                 ep_lengths=self.evaluations_length,
                 wall_s=self.evaluations_wall,
                 fell=self.evaluations_fell,
             )
+            atomic_write_bytes(self.npz_path, buf.getvalue())
         return keep_going
 
     def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:

@@ -153,7 +153,10 @@ def final_score(group: str, returns: NDArray[np.float64], falls: NDArray[np.floa
         v, fv = float(returns[0]), float(falls[0])
         return FinalScore(group, 1, v, v, v, v, v, fv, fv, fv)
     iqm, ci = _interval_estimates(r, lambda s: np.array([metrics.aggregate_iqm(s)]), reps, 0)
-    fall, fci = _interval_estimates(f, lambda s: np.array([metrics.aggregate_mean(s)]), reps, 1)
+    if np.isfinite(falls).all():
+        fall, fci = _interval_estimates(f, lambda s: np.array([metrics.aggregate_mean(s)]), reps, 1)
+    else:  # a trial whose evaluations carry no falls
+        fall, fci = np.array([np.nan]), np.full((2, 1), np.nan)
     return FinalScore(
         group=group,
         n_runs=len(returns),
@@ -174,7 +177,7 @@ class GroupReport:
     runs: list[TrialRecord]
     by_steps: Curve
     by_wall: Curve | None  # None when an evaluation carries no wall time
-    falls_by_steps: Curve
+    falls_by_steps: Curve | None  # None when an evaluation carries no falls
     final: FinalScore
 
 
@@ -188,18 +191,35 @@ def analyse(trials: list[TrialRecord], reps: int) -> list[GroupReport]:
     out = []
     for g, runs in groups.items():
         steps = [t.eval_steps for t in runs]
-        walls = [t.eval_wall_s for t in runs]
-        has_wall = all(np.isfinite(w).all() for w in walls)
-        falls = [np.nan_to_num(t.eval_fall) for t in runs]
+        # an evaluation without a wall time or falls (recorded before they were) leaves the curve it lacks
+        timed = [np.isfinite(t.eval_wall_s) for t in runs]
+        known = [np.isfinite(t.eval_fall) for t in runs]
+        has_wall = all(m.any() for m in timed)
+        has_falls = all(m.any() for m in known)
         out.append(
             GroupReport(
                 group=g,
                 runs=runs,
                 by_steps=mean_curve(steps, [t.eval_return for t in runs], reps),
-                by_wall=mean_curve(walls, [t.eval_return for t in runs], reps) if has_wall else None,
-                falls_by_steps=mean_curve(steps, falls, reps),
+                by_wall=mean_curve(
+                    [t.eval_wall_s[m] for t, m in zip(runs, timed, strict=True)],
+                    [t.eval_return[m] for t, m in zip(runs, timed, strict=True)],
+                    reps,
+                )
+                if has_wall
+                else None,
+                falls_by_steps=mean_curve(
+                    [t.eval_steps[m] for t, m in zip(runs, known, strict=True)],
+                    [t.eval_fall[m] for t, m in zip(runs, known, strict=True)],
+                    reps,
+                )
+                if has_falls
+                else None,
                 final=final_score(
-                    g, np.array([t.eval_return[-1] for t in runs]), np.array([f[-1] for f in falls]), reps
+                    g,
+                    np.array([t.eval_return[-1] for t in runs]),
+                    np.array([t.eval_fall[m][-1] if m.any() else np.nan for t, m in zip(runs, known, strict=True)]),
+                    reps,
                 ),
             )
         )
@@ -216,13 +236,14 @@ def _plot(groups: list[GroupReport], path: Path, title: str) -> Path:
     for i, g in enumerate(groups):
         color = f"C{i}"
         label = f"{g.group} (n={g.final.n_runs})"
-        for a, c, scale in ((ax[0, 0], g.by_steps, 1e-3), (ax[1, 0], g.falls_by_steps, 1e-3)):
-            a.plot(c.x * scale, c.mean, color=color, label=label)
-            a.fill_between(c.x * scale, c.low, c.high, color=color, alpha=0.2)
-        if g.by_wall is not None:
-            c = g.by_wall
-            ax[0, 1].plot(c.x / 60, c.mean, color=color, label=label)
-            ax[0, 1].fill_between(c.x / 60, c.low, c.high, color=color, alpha=0.2)
+        for a, curve, scale in (
+            (ax[0, 0], g.by_steps, 1e-3),
+            (ax[1, 0], g.falls_by_steps, 1e-3),
+            (ax[0, 1], g.by_wall, 1 / 60),
+        ):
+            if curve is not None:
+                a.plot(curve.x * scale, curve.mean, color=color, label=label)
+                a.fill_between(curve.x * scale, curve.low, curve.high, color=color, alpha=0.2)
         f = g.final
         ax[1, 1].errorbar(
             [f.iqm], [i], xerr=[[f.iqm - f.iqm_low], [f.iqm_high - f.iqm]], fmt="o", color=color, capsize=4
@@ -260,9 +281,10 @@ def _markdown(groups: list[GroupReport], trials: list[TrialRecord], title: str, 
     ]
     for g in groups:
         f = g.final
+        fall = f"{f.fall_mean:.2f} [{f.fall_low:.2f}, {f.fall_high:.2f}]" if np.isfinite(f.fall_mean) else "-"
         lines.append(
             f"| {f.group} | {f.n_runs} | {f.iqm:.1f} [{f.iqm_low:.1f}, {f.iqm_high:.1f}] | {f.median:.1f} | "
-            f"{f.mean:.1f} | {f.fall_mean:.2f} [{f.fall_low:.2f}, {f.fall_high:.2f}] |"
+            f"{f.mean:.1f} | {fall} |"
         )
     lines += [
         "",
