@@ -2,6 +2,7 @@
 planner on top of a walking policy, and the policy taught what the planner found (docs/RESULTS.md, "Pushes").
 
     .venv/bin/python benchmarks/push_teacher.py collect MODEL --scenarios 200 --seed 4000000 --out DATA.npz
+    .venv/bin/python benchmarks/push_teacher.py anchors MODEL --speeds 0 0.25 0.5 --episodes 4 --out ANCHORS.npz
     .venv/bin/python benchmarks/push_teacher.py distill MODEL DATA.npz [DATA2.npz ...] --out STUDENT.zip
 
 ``collect``: episodes of the walking task's pushed evaluation (nominal robot, friction U(0.5, 1.0), the command
@@ -19,8 +20,15 @@ the student keeps walking as MODEL does).
 The planner knows what no robot does (the exact state, and a simulator to try 25-321 futures per push): it is a
 teacher and a measure of what the action space allows, not a controller.
 
-``distill``: MODEL's actor regressed on those pairs (mean squared error of its mean action, Adam), the critic and
-the exploration noise left as they are: a model zip that ``biped eval`` runs like any other.
+``anchors``: MODEL's own walk, without pushes, at each command of ``--speeds`` (``--episodes`` each, friction
+U(0.5, 1.0); ``--randomize``: the training randomization of masses, motors, latency and sensor noise too), every
+``--anchor-every`` step: pairs in ``collect``'s format (all of kind 0), so that a student taught lessons at one
+command keeps walking at the others as MODEL does.
+
+``distill``: MODEL's actor regressed on those pairs (weighted mean squared error of its mean action, Adam:
+``--planned-weight`` for the planner's pairs, ``--walk-weight`` for those of MODEL's own walk, 1 for its own
+recoveries), the critic and the exploration noise left as they are: a model zip that ``biped eval`` runs like any
+other.
 """
 
 from __future__ import annotations
@@ -37,16 +45,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 
-def make_env(model_path: str, kw: dict[str, Any], impulse: tuple[float, float]) -> Any:
+def make_env(kw: dict[str, Any], impulse: tuple[float, float]) -> Any:
     """The pushed evaluation env of a walking-task policy (``kw``: its env keywords), with pushes of ``impulse``
     (N·s, a random sign)."""
     from biped.envs import make_task_env
     from biped.envs.walk_config import RangeModel, evaluation_task
-    from biped.errors import ConfigError
     from biped.gait.params import load_gait
 
-    if "task" not in kw:
-        raise ConfigError(f"{model_path}: not a walking-task policy (the paper's has no push evaluation)")
     task = evaluation_task(kw["task"], load_gait().speed, impulse[0], False)
     r = task.randomization
     push = r.push.model_copy(update={"impulse": RangeModel(low=impulse[0], high=impulse[1])})
@@ -165,14 +170,8 @@ def search(
 
 
 def collect(args: argparse.Namespace) -> int:
-    from biped.errors import ConfigError
-    from biped.rl.evaluate import load_actor
-
-    model, kw = load_actor(args.model)
-    if not hasattr(getattr(model, "policy", None), "actor_state"):
-        raise ConfigError(f"{args.model}: collect needs an SBX (JAX) policy zip, as the walking task trains")
-    actor = MeanActor(model)
-    env = make_env(args.model, kw, (args.impulse[0], args.impulse[-1]))
+    _, kw, actor = sbx_actor(args.model)
+    env = make_env(kw, (args.impulse[0], args.impulse[-1]))
     rng = np.random.default_rng(args.seed)
     obs_rows: list[NDArray[np.float32]] = []
     target_rows: list[NDArray[np.float64]] = []
@@ -238,6 +237,66 @@ def collect(args: argparse.Namespace) -> int:
     return 0
 
 
+def sbx_actor(path: str) -> tuple[Any, dict[str, Any], MeanActor]:
+    """A walking-task policy trained with SBX, its env keywords and its jitted mean action."""
+    from biped.errors import ConfigError
+    from biped.rl.evaluate import load_actor
+
+    model, kw = load_actor(path)
+    if "task" not in kw:
+        raise ConfigError(f"{path}: not a walking-task policy (the paper's has no command or push evaluation)")
+    if not hasattr(getattr(model, "policy", None), "actor_state"):
+        raise ConfigError(f"{path}: needs an SBX (JAX) policy zip, as the walking task trains")
+    return model, kw, MeanActor(model)
+
+
+def anchors(args: argparse.Namespace) -> int:
+    from biped.envs import make_task_env
+    from biped.envs.walk_config import evaluation_task
+
+    _, kw, actor = sbx_actor(args.model)
+    obs_rows: list[NDArray[np.float32]] = []
+    target_rows: list[NDArray[np.float64]] = []
+    log = []
+    t_start = time.time()
+    for i, speed in enumerate(args.speeds):
+        env = make_task_env({**kw, "task": evaluation_task(kw["task"], speed, None, args.randomize)}).unwrapped
+        for k in range(args.episodes):
+            seed = args.seed + i * args.episodes + k
+            obs, _ = env.reset(seed=seed)
+            done, steps, fell = False, 0, False
+            while not done:
+                mean = actor(obs)[0]
+                if steps % args.anchor_every == 0:
+                    obs_rows.append(obs.copy())
+                    target_rows.append(mean)
+                obs, _, terminated, truncated, _ = env.step(np.clip(mean, -1, 1).astype(np.float32))
+                done, fell, steps = terminated or truncated, terminated, steps + 1
+            row = {"seed": seed, "speed": speed, "steps": steps, "fell": bool(fell)}
+            print(json.dumps(row), flush=True)
+            log.append(row)
+        env.close()
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    obs_all = np.array(obs_rows, np.float32)
+    np.savez_compressed(out, obs=obs_all, target=np.array(target_rows), kind=np.zeros(len(obs_all), np.int8))
+    summary = {
+        "model": args.model,
+        "speeds": args.speeds,
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "randomize": args.randomize,
+        "anchor_every": args.anchor_every,
+        "pairs": len(obs_all),
+        "falls": sum(r["fell"] for r in log),
+        "wall_s": round(time.time() - t_start, 1),
+        "episodes_log": log,
+    }
+    out.with_suffix(".json").write_text(json.dumps(summary, indent=1))
+    print(json.dumps({k: v for k, v in summary.items() if k != "episodes_log"}))
+    return 0
+
+
 def distill(args: argparse.Namespace) -> int:
     import jax
     import jax.numpy as jnp
@@ -245,7 +304,6 @@ def distill(args: argparse.Namespace) -> int:
 
     from biped.errors import ConfigError
     from biped.rl.algos import save_model
-    from biped.rl.evaluate import load_actor
 
     for path in args.data:
         if not Path(path).is_file():
@@ -254,10 +312,8 @@ def distill(args: argparse.Namespace) -> int:
     obs = np.concatenate([d["obs"] for d in data]).astype(np.float32)
     target = np.concatenate([d["target"] for d in data]).astype(np.float32)
     kind = np.concatenate([d["kind"] for d in data])
-    weight = np.where(kind == 2, args.planned_weight, 1.0).astype(np.float32)
-    model, kw = load_actor(args.model)
-    if "task" not in kw or not hasattr(getattr(model, "policy", None), "actor_state"):
-        raise ConfigError(f"{args.model}: distill needs a walking-task policy zip trained with SBX")
+    weight = np.select([kind == 2, kind == 0], [args.planned_weight, args.walk_weight], 1.0).astype(np.float32)
+    model, _, _ = sbx_actor(args.model)
     width = int(np.prod(model.observation_space.shape))
     if obs.shape[1] != width:
         raise ConfigError(f"{args.data[0]}: observations of {obs.shape[1]} entries, {args.model} takes {width}")
@@ -343,6 +399,14 @@ def main() -> int:
     c.add_argument("--judged-steps", type=int_in_range("--judged-steps", 1), default=125)
     c.add_argument("--anchor-every", type=int_in_range("--anchor-every", 1), default=3)
     c.add_argument("--out", required=True)
+    a = sub.add_parser("anchors")
+    a.add_argument("model")
+    a.add_argument("--speeds", type=bounded_float("--speeds", 0.0, 1.0, lo_open=False), nargs="+", required=True)
+    a.add_argument("--episodes", type=int_in_range("--episodes", 1), default=4, help="per command")
+    a.add_argument("--seed", type=int_in_range("--seed", 0), default=6_000_000)
+    a.add_argument("--randomize", action="store_true", help="the training randomization, pushes aside")
+    a.add_argument("--anchor-every", type=int_in_range("--anchor-every", 1), default=3)
+    a.add_argument("--out", required=True)
     d = sub.add_parser("distill")
     d.add_argument("model")
     d.add_argument("data", nargs="+")
@@ -355,13 +419,19 @@ def main() -> int:
         default=1.0,
         help="weight of the planner's pairs",
     )
+    d.add_argument(
+        "--walk-weight",
+        type=bounded_float("--walk-weight", 0.0),
+        default=1.0,
+        help="weight of the pairs of MODEL's own walk (before the pushes, and anchors)",
+    )
     d.add_argument("--seed", type=int_in_range("--seed", 0), default=0)
     d.add_argument("--out", required=True)
     args = p.parse_args()
     if args.cmd == "collect" and (len(args.impulse) > 2 or args.impulse[0] > args.impulse[-1]):
         p.error(f"--impulse: one value, or LOW HIGH with LOW <= HIGH (got {args.impulse})")
     try:
-        return collect(args) if args.cmd == "collect" else distill(args)
+        return {"collect": collect, "anchors": anchors, "distill": distill}[args.cmd](args)
     except BipedError as err:
         print(f"push_teacher: error: {err}", file=sys.stderr)
         return 2
