@@ -181,6 +181,17 @@ class GroupReport:
     final: FinalScore
 
 
+def _known_curve(xs: list[NDArray[np.float64]], ys: list[NDArray[np.float64]], reps: int) -> Curve | None:
+    """:func:`mean_curve` over the evaluations whose x and y were recorded (wall times and falls are NaN in
+    evaluations from before they were recorded); None when a run has none."""
+    known = [np.isfinite(x) & np.isfinite(y) for x, y in zip(xs, ys, strict=True)]
+    if not all(m.any() for m in known):
+        return None
+    return mean_curve(
+        [x[m] for x, m in zip(xs, known, strict=True)], [y[m] for y, m in zip(ys, known, strict=True)], reps
+    )
+
+
 def analyse(trials: list[TrialRecord], reps: int) -> list[GroupReport]:
     groups: dict[str, list[TrialRecord]] = {}
     for t in trials:
@@ -190,31 +201,14 @@ def analyse(trials: list[TrialRecord], reps: int) -> list[GroupReport]:
         raise BipedError("no trial of the sweep has an evaluation yet (each trial evaluates every eval_freq steps)")
     out = []
     for g, runs in groups.items():
-        steps = [t.eval_steps for t in runs]
-        # an evaluation without a wall time or falls (recorded before they were) leaves the curve it lacks
-        timed = [np.isfinite(t.eval_wall_s) for t in runs]
         known = [np.isfinite(t.eval_fall) for t in runs]
-        has_wall = all(m.any() for m in timed)
-        has_falls = all(m.any() for m in known)
         out.append(
             GroupReport(
                 group=g,
                 runs=runs,
-                by_steps=mean_curve(steps, [t.eval_return for t in runs], reps),
-                by_wall=mean_curve(
-                    [t.eval_wall_s[m] for t, m in zip(runs, timed, strict=True)],
-                    [t.eval_return[m] for t, m in zip(runs, timed, strict=True)],
-                    reps,
-                )
-                if has_wall
-                else None,
-                falls_by_steps=mean_curve(
-                    [t.eval_steps[m] for t, m in zip(runs, known, strict=True)],
-                    [t.eval_fall[m] for t, m in zip(runs, known, strict=True)],
-                    reps,
-                )
-                if has_falls
-                else None,
+                by_steps=mean_curve([t.eval_steps for t in runs], [t.eval_return for t in runs], reps),
+                by_wall=_known_curve([t.eval_wall_s for t in runs], [t.eval_return for t in runs], reps),
+                falls_by_steps=_known_curve([t.eval_steps for t in runs], [t.eval_fall for t in runs], reps),
                 final=final_score(
                     g,
                     np.array([t.eval_return[-1] for t in runs]),
