@@ -55,8 +55,8 @@ def make_env(kw: dict[str, Any], impulse: tuple[float, float]) -> Any:
     task = evaluation_task(kw["task"], load_gait().speed, impulse[0], False)
     r = task.randomization
     push = r.push.model_copy(update={"impulse": RangeModel(low=impulse[0], high=impulse[1])})
-    kw["task"] = task.model_copy(update={"randomization": r.model_copy(update={"push": push})})
-    return make_task_env(kw).unwrapped
+    task = task.model_copy(update={"randomization": r.model_copy(update={"push": push})})
+    return make_task_env({**kw, "task": task}).unwrapped
 
 
 #: The ``collect`` flags that define the search, written in its summary.
