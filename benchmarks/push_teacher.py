@@ -4,6 +4,7 @@ planner on top of a walking policy, and the policy taught what the planner found
     .venv/bin/python benchmarks/push_teacher.py collect MODEL --scenarios 200 --seed 4000000 --out DATA.npz
     .venv/bin/python benchmarks/push_teacher.py anchors MODEL --speeds 0 0.25 0.5 --episodes 4 --out ANCHORS.npz
     .venv/bin/python benchmarks/push_teacher.py distill MODEL DATA.npz [DATA2.npz ...] --out STUDENT.zip
+    .venv/bin/python benchmarks/push_teacher.py fit STUDENT.zip DATA.npz [DATA2.npz ...] [--out FIT.json]
 
 ``collect``: episodes of the walking task's pushed evaluation (nominal robot, friction U(0.5, 1.0), the command
 0.23 m/s, one push of ``--impulse`` N·s, ± x, at a random time mid-walk), on seeds ``--seed`` on (the evaluation's
@@ -12,7 +13,8 @@ From there, with the true state (a copy of the env per candidate), a cross-entro
 MODEL's actions (``--segments`` piecewise-constant segments of ``--segment-steps`` control steps, zero afterwards)
 after which the robot still stands ``--judged-steps`` control steps later. Its elite are the survivors with the
 smallest offsets, and the lesson is the elite's mean once that mean survives itself (after ``--min-iterations``
-rounds at least). When MODEL survives the push alone, no search is needed. Written (``--out``, and a JSON summary
+rounds at least); with ``--prune``, every segment and then every entry of it that survival does not need is set to
+zero. When MODEL survives the push alone, no search is needed. Written (``--out``, and a JSON summary
 beside it with one row per push): the actor's observations and the actions to learn (MODEL's mean action plus the
 offset) along the lesson, and along the walk before the push (MODEL's own, every ``--anchor-every`` step, so that
 the student keeps walking as MODEL does).
@@ -29,6 +31,8 @@ command keeps walking at the others as MODEL does.
 ``--planned-weight`` for the planner's pairs, ``--walk-weight`` for those of MODEL's own walk, 1 for its own
 recoveries), the critic and the exploration noise left as they are: a model zip that ``biped eval`` runs like any
 other.
+
+``fit``: MODEL's mean squared error on each data file's pairs, kind by kind (walk, its own recoveries, planned).
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ import copy
 import json
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +75,7 @@ SEARCH_KEYS = (
     "replicas",
     "action_noise",
     "anchor_every",
+    "prune",
 )
 
 
@@ -165,8 +171,47 @@ def search(
         s, o, t = judge(mu[None])
         spent += (args.population + 1) * k
         if it + 1 >= args.min_iterations and s[0] >= args.judged_steps:
+            if args.prune:
+                mu, o, t, tries = prune(mu, o, t, judge, args.judged_steps)
+                spent += tries * k
             return spent, *lesson(o, t), mu
     return spent, None, None, None
+
+
+Judge = Callable[[NDArray[np.float64]], tuple[NDArray[np.int64], NDArray[np.float32], NDArray[np.float64]]]
+
+
+def prune(
+    mu: NDArray[np.float64], o: NDArray[np.float32], t: NDArray[np.float64], judge: Judge, judged: int
+) -> tuple[NDArray[np.float64], NDArray[np.float32], NDArray[np.float64], int]:
+    """The surviving offsets ``mu`` with every part that survival does not need set to zero: whole segments first,
+    the last first, then single entries, the smallest first; a part stays zero when the candidate without it
+    still survives (``judge``, with its noisy replicas). The cross-entropy mean is an average of a few random
+    survivors and most of its size is their noise; what is left after pruning is what the push asks for, the
+    same from one push to the next, which a student can learn. Returns the pruned offsets, the rollouts of the
+    last candidate that survived (those of ``mu`` if none did), and the candidates tried."""
+    tries = 0
+
+    def without(cand: NDArray[np.float64]) -> bool:
+        nonlocal mu, o, t, tries
+        tries += 1
+        s, o2, t2 = judge(cand[None])
+        if s[0] < judged:
+            return False
+        mu, o, t = cand, o2, t2
+        return True
+
+    for seg in reversed(range(mu.shape[0])):
+        if mu[seg].any():
+            cand = mu.copy()
+            cand[seg] = 0.0
+            without(cand)
+    for flat in np.argsort(np.abs(mu), axis=None):
+        if mu.flat[flat] != 0.0:
+            cand = mu.copy()
+            cand.flat[flat] = 0.0
+            without(cand)
+    return mu, o, t, tries
 
 
 def collect(args: argparse.Namespace) -> int:
@@ -297,6 +342,38 @@ def anchors(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The kinds of pair in the data, by their code in its ``kind`` array.
+KINDS = {0: "walk", 1: "own_recovery", 2: "planned"}
+
+
+def load_data(paths: list[str]) -> list[Any]:
+    from biped.errors import ConfigError
+
+    for path in paths:
+        if not Path(path).is_file():
+            raise ConfigError(f"{path}: no such data file (push_teacher.py collect writes them)")
+    return [np.load(p) for p in paths]
+
+
+def fit(args: argparse.Namespace) -> int:
+    """How well MODEL's mean action meets the targets of each data file, kind by kind (mean squared error in
+    action units): on a student's own lessons, how much of them it took in; on lessons it was not taught, how much
+    of what it learnt carries over."""
+    data = load_data(args.data)
+    _, _, actor = sbx_actor(args.model)
+    rows = []
+    for path, d in zip(args.data, data, strict=True):
+        for code, name in KINDS.items():
+            m = d["kind"] == code
+            if m.any():
+                mse = float(np.mean((actor(d["obs"][m]) - d["target"][m]) ** 2))
+                rows.append({"data": path, "kind": name, "pairs": int(m.sum()), "mse": round(mse, 5)})
+                print(json.dumps(rows[-1]))
+    if args.out:
+        Path(args.out).write_text(json.dumps({"model": args.model, "fit": rows}, indent=1))
+    return 0
+
+
 def distill(args: argparse.Namespace) -> int:
     import jax
     import jax.numpy as jnp
@@ -305,10 +382,7 @@ def distill(args: argparse.Namespace) -> int:
     from biped.errors import ConfigError
     from biped.rl.algos import save_model
 
-    for path in args.data:
-        if not Path(path).is_file():
-            raise ConfigError(f"{path}: no such data file (push_teacher.py collect writes them)")
-    data = [np.load(p) for p in args.data]
+    data = load_data(args.data)
     obs = np.concatenate([d["obs"] for d in data]).astype(np.float32)
     target = np.concatenate([d["target"] for d in data]).astype(np.float32)
     kind = np.concatenate([d["kind"] for d in data])
@@ -396,6 +470,9 @@ def main() -> int:
         default=0.0,
         help="std of the noise on the executed actions with --replicas, action units",
     )
+    c.add_argument(
+        "--prune", action="store_true", help="set to zero every part of a found lesson that survival does not need"
+    )
     c.add_argument("--judged-steps", type=int_in_range("--judged-steps", 1), default=125)
     c.add_argument("--anchor-every", type=int_in_range("--anchor-every", 1), default=3)
     c.add_argument("--out", required=True)
@@ -427,11 +504,15 @@ def main() -> int:
     )
     d.add_argument("--seed", type=int_in_range("--seed", 0), default=0)
     d.add_argument("--out", required=True)
+    f = sub.add_parser("fit")
+    f.add_argument("model")
+    f.add_argument("data", nargs="+")
+    f.add_argument("--out", help="a JSON file for the table")
     args = p.parse_args()
     if args.cmd == "collect" and (len(args.impulse) > 2 or args.impulse[0] > args.impulse[-1]):
         p.error(f"--impulse: one value, or LOW HIGH with LOW <= HIGH (got {args.impulse})")
     try:
-        return {"collect": collect, "anchors": anchors, "distill": distill}[args.cmd](args)
+        return {"collect": collect, "anchors": anchors, "distill": distill, "fit": fit}[args.cmd](args)
     except BipedError as err:
         print(f"push_teacher: error: {err}", file=sys.stderr)
         return 2

@@ -1,6 +1,7 @@
 """``benchmarks/push_teacher.py``, the pipeline behind the shipped walking policy: its anchors are the policy's own
-mean actions on the observations it met, a distillation on them alone leaves the actor where it was, and bad input
-is one line and exit 2."""
+mean actions on the observations it met, a distillation on them alone leaves the actor where it was, ``fit``
+measures a policy's error on such pairs, pruning keeps only the offsets that survival needs, and bad input is one
+line and exit 2."""
 
 from __future__ import annotations
 
@@ -66,6 +67,43 @@ def test_anchors_hold_the_policys_own_actions_and_distilling_on_them_changes_not
     _, _, taught = pt.sbx_actor(str(student))  # a walking-task SBX policy zip again, the regressed actor in it
     np.testing.assert_allclose(taught(data["obs"]), data["target"], atol=1e-3)
 
+    # fit: the policy meets its own anchors exactly; a policy with every action moved by 0.1 misses by 0.1**2
+    table = tmp_path / "fit.json"
+    assert pt.fit(argparse.Namespace(model=WALK, data=[str(out)], out=str(table))) == 0
+    (row,) = json.loads(table.read_text())["fit"]
+    assert row == {"data": str(out), "kind": "walk", "pairs": 20, "mse": 0.0}
+    shifted = tmp_path / "shifted.npz"
+    np.savez(shifted, obs=data["obs"], target=data["target"] + 0.1, kind=data["kind"])
+    assert pt.fit(argparse.Namespace(model=WALK, data=[str(shifted)], out=str(table))) == 0
+    assert json.loads(table.read_text())["fit"][0]["mse"] == pytest.approx(0.01, abs=1e-5)
+
+
+def test_pruning_keeps_only_the_offsets_that_survival_needs() -> None:
+    """A judge under which the robot stands only if hip offset 0 of segment 1 is at least 0.3 and the knee's of
+    segment 0 at most -0.2: pruning a noisy survivor leaves exactly those two entries, as they were, and the
+    rollouts it returns are those of the last survivor."""
+    pt = teacher()
+    rng = np.random.default_rng(0)
+    mu = rng.normal(0.0, 0.3, (4, 3))
+    mu[1, 0], mu[0, 1] = 0.45, -0.35
+    judged, tried = 10, []
+
+    def judge(cand: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        c = cand[0]
+        tried.append(c.copy())
+        stands = c[1, 0] >= 0.3 and c[0, 1] <= -0.2
+        return np.array([judged if stands else 3]), np.full((1, 2, 5), len(tried), np.float32), c[None].copy()
+
+    o0, t0 = np.zeros((1, 2, 5), np.float32), mu[None].copy()
+    pruned, o, t, tries = pt.prune(mu.copy(), o0, t0, judge, judged)
+    expected = np.zeros_like(mu)
+    expected[1, 0], expected[0, 1] = 0.45, -0.35
+    np.testing.assert_array_equal(pruned, expected)
+    assert tries == len(tried) and tries <= mu.shape[0] + mu.size
+    last_survivor = max(i for i, c in enumerate(tried, 1) if c[1, 0] >= 0.3 and c[0, 1] <= -0.2)
+    assert o[0, 0, 0] == last_survivor  # the lesson's rollouts are the pruned candidate's, not the first ones
+    np.testing.assert_array_equal(t[0], pruned)
+
 
 @pytest.mark.parametrize(
     ("argv", "message"),
@@ -74,6 +112,7 @@ def test_anchors_hold_the_policys_own_actions_and_distilling_on_them_changes_not
         (["anchors", WALK, "--speeds", "-1", "--out", "x.npz"], "--speeds"),
         (["anchors", str(MODELS_DIR / "ddpg_paper.zip"), "--speeds", "0.2", "--out", "x.npz"], "not a walking-task"),
         (["distill", WALK, "missing.npz", "--out", "s.zip"], "missing.npz: no such data file"),
+        (["fit", WALK, "missing.npz", "--out", "f.json"], "missing.npz: no such data file"),
         (["collect", WALK, "--impulse", "2", "1", "--out", "x.npz"], "--impulse"),
     ],
 )
