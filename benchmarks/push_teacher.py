@@ -187,9 +187,10 @@ def prune(
     """The surviving offsets ``mu`` with every part that survival does not need set to zero: whole segments first,
     the last first, then single entries, the smallest first; a part stays zero when the candidate without it
     still survives (``judge``, with its noisy replicas). The cross-entropy mean is an average of a few random
-    survivors and most of its size is their noise; what is left after pruning is what the push asks for, the
-    same from one push to the next, which a student can learn. Returns the pruned offsets, the rollouts of the
-    last candidate that survived (those of ``mu`` if none did), and the candidates tried."""
+    survivors and much of its size is their noise: pruning halves it, and a student fits what is left four times
+    better, but survives fewer pushes (docs/RESULTS.md, "Pushes": a lesson pruned to the edge of survival leaves
+    no room for an imitation's error). Returns the pruned offsets, the rollouts of the last candidate that survived
+    (those of ``mu`` if none did), and the candidates tried."""
     tries = 0
 
     def without(cand: NDArray[np.float64]) -> bool:
@@ -370,7 +371,9 @@ def fit(args: argparse.Namespace) -> int:
                 rows.append({"data": path, "kind": name, "pairs": int(m.sum()), "mse": round(mse, 5)})
                 print(json.dumps(rows[-1]))
     if args.out:
-        Path(args.out).write_text(json.dumps({"model": args.model, "fit": rows}, indent=1))
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({"model": args.model, "fit": rows}, indent=1))
     return 0
 
 
