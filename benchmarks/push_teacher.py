@@ -193,14 +193,12 @@ def prune(
     (those of ``mu`` if none did), and the candidates tried."""
     tries = 0
 
-    def without(cand: NDArray[np.float64]) -> bool:
+    def without(cand: NDArray[np.float64]) -> None:
         nonlocal mu, o, t, tries
         tries += 1
         s, o2, t2 = judge(cand[None])
-        if s[0] < judged:
-            return False
-        mu, o, t = cand, o2, t2
-        return True
+        if s[0] >= judged:
+            mu, o, t = cand, o2, t2
 
     for seg in reversed(range(mu.shape[0])):
         if mu[seg].any():
@@ -257,14 +255,6 @@ def collect(args: argparse.Namespace) -> int:
         row["s"] = round(time.time() - t0, 1)
         print(json.dumps(row), flush=True)
         log.append(row)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(
-        out,
-        obs=np.concatenate(obs_rows),
-        target=np.concatenate(target_rows),
-        kind=np.concatenate(kind_rows),
-    )
     summary = {
         "model": args.model,
         "scenarios": args.scenarios,
@@ -278,9 +268,20 @@ def collect(args: argparse.Namespace) -> int:
         "wall_s": round(time.time() - t_start, 1),
         "scenarios_log": log,
     }
-    out.with_suffix(".json").write_text(json.dumps(summary, indent=1))
-    print(json.dumps({k: v for k, v in summary.items() if k != "scenarios_log"}))
+    save_pairs(
+        Path(args.out), np.concatenate(obs_rows), np.concatenate(target_rows), np.concatenate(kind_rows), summary
+    )
     return 0
+
+
+def save_pairs(
+    out: Path, obs: NDArray[np.float32], target: NDArray[np.float64], kind: NDArray[np.int8], summary: dict[str, Any]
+) -> None:
+    """The pairs to ``out`` (``.npz``) and ``summary`` beside it (``.json``, printed without its per-episode log)."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out, obs=obs, target=target, kind=kind)
+    out.with_suffix(".json").write_text(json.dumps(summary, indent=1))
+    print(json.dumps({k: v for k, v in summary.items() if not k.endswith("_log")}))
 
 
 def sbx_actor(path: str) -> tuple[Any, dict[str, Any], MeanActor]:
@@ -322,10 +323,7 @@ def anchors(args: argparse.Namespace) -> int:
             print(json.dumps(row), flush=True)
             log.append(row)
         env.close()
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     obs_all = np.array(obs_rows, np.float32)
-    np.savez_compressed(out, obs=obs_all, target=np.array(target_rows), kind=np.zeros(len(obs_all), np.int8))
     summary = {
         "model": args.model,
         "speeds": args.speeds,
@@ -338,8 +336,7 @@ def anchors(args: argparse.Namespace) -> int:
         "wall_s": round(time.time() - t_start, 1),
         "episodes_log": log,
     }
-    out.with_suffix(".json").write_text(json.dumps(summary, indent=1))
-    print(json.dumps({k: v for k, v in summary.items() if k != "episodes_log"}))
+    save_pairs(Path(args.out), obs_all, np.array(target_rows), np.zeros(len(obs_all), np.int8), summary)
     return 0
 
 
@@ -347,21 +344,27 @@ def anchors(args: argparse.Namespace) -> int:
 KINDS = {0: "walk", 1: "own_recovery", 2: "planned"}
 
 
-def load_data(paths: list[str]) -> list[Any]:
+def load_data(paths: list[str], model_path: str) -> tuple[list[Any], Any, MeanActor]:
+    """The data files, each checked to hold observations of the width that MODEL takes, and MODEL with its actor."""
     from biped.errors import ConfigError
 
     for path in paths:
         if not Path(path).is_file():
             raise ConfigError(f"{path}: no such data file (push_teacher.py collect writes them)")
-    return [np.load(p) for p in paths]
+    data = [np.load(p) for p in paths]
+    model, _, actor = sbx_actor(model_path)
+    width = int(np.prod(model.observation_space.shape))
+    for path, d in zip(paths, data, strict=True):
+        if d["obs"].shape[1] != width:
+            raise ConfigError(f"{path}: observations of {d['obs'].shape[1]} entries, {model_path} takes {width}")
+    return data, model, actor
 
 
 def fit(args: argparse.Namespace) -> int:
     """How well MODEL's mean action meets the targets of each data file, kind by kind (mean squared error in
     action units): on a student's own lessons, how much of them it took in; on lessons it was not taught, how much
     of what it learnt carries over."""
-    data = load_data(args.data)
-    _, _, actor = sbx_actor(args.model)
+    data, _, actor = load_data(args.data, args.model)
     rows = []
     for path, d in zip(args.data, data, strict=True):
         for code, name in KINDS.items():
@@ -382,18 +385,13 @@ def distill(args: argparse.Namespace) -> int:
     import jax.numpy as jnp
     import optax
 
-    from biped.errors import ConfigError
     from biped.rl.algos import save_model
 
-    data = load_data(args.data)
+    data, model, _ = load_data(args.data, args.model)
     obs = np.concatenate([d["obs"] for d in data]).astype(np.float32)
     target = np.concatenate([d["target"] for d in data]).astype(np.float32)
     kind = np.concatenate([d["kind"] for d in data])
     weight = np.select([kind == 2, kind == 0], [args.planned_weight, args.walk_weight], 1.0).astype(np.float32)
-    model, _, _ = sbx_actor(args.model)
-    width = int(np.prod(model.observation_space.shape))
-    if obs.shape[1] != width:
-        raise ConfigError(f"{args.data[0]}: observations of {obs.shape[1]} entries, {args.model} takes {width}")
     state = model.policy.actor_state
     apply = state.apply_fn
 
@@ -418,16 +416,7 @@ def distill(args: argparse.Namespace) -> int:
 
     rng = np.random.default_rng(args.seed)
     n = len(obs)
-    print(
-        json.dumps(
-            {
-                "pairs": n,
-                "planned": int((kind == 2).sum()),
-                "own_recovery": int((kind == 1).sum()),
-                "walk": int((kind == 0).sum()),
-            }
-        )
-    )
+    print(json.dumps({"pairs": n, **{name: int((kind == code).sum()) for code, name in reversed(KINDS.items())}}))
     print(json.dumps({"loss_before": round(float(whole_loss(params, obs, target, weight)), 5)}))
     for epoch in range(args.epochs):
         perm = rng.permutation(n)

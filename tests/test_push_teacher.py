@@ -130,3 +130,18 @@ def test_bad_input_is_one_line_and_exit_2(
     assert code == 2, err
     assert message in err.strip().splitlines()[-1] and "Traceback" not in err
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+@pytest.mark.parametrize("cmd", ["fit", "distill"])
+def test_data_of_another_observation_width_is_one_line_and_exit_2(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], cmd: str
+) -> None:
+    pt = teacher()
+    narrow = tmp_path / "narrow.npz"
+    np.savez(narrow, obs=np.zeros((3, 5), np.float32), target=np.zeros((3, 7)), kind=np.zeros(3, np.int8))
+    out = tmp_path / ("f.json" if cmd == "fit" else "s.zip")
+    monkeypatch.setattr(sys, "argv", [str(SCRIPT), cmd, WALK, str(narrow), "--out", str(out)])
+    assert pt.main() == 2
+    err = capsys.readouterr().err
+    assert "narrow.npz: observations of 5 entries" in err.strip().splitlines()[-1] and "Traceback" not in err
+    assert not out.exists()
