@@ -2,6 +2,7 @@
 planner on top of a walking policy, and the policy taught what the planner found (docs/RESULTS.md, "Pushes").
 
     .venv/bin/python benchmarks/push_teacher.py collect MODEL --scenarios 200 --seed 4000000 --out DATA.npz
+    .venv/bin/python benchmarks/push_teacher.py dagger MODEL --scenarios 90 --seed 4600000 --blend 0.3 1 --out DATA.npz
     .venv/bin/python benchmarks/push_teacher.py anchors MODEL --speeds 0 0.25 0.5 --episodes 4 --out ANCHORS.npz
     .venv/bin/python benchmarks/push_teacher.py distill MODEL DATA.npz [DATA2.npz ...] --out STUDENT.zip
     .venv/bin/python benchmarks/push_teacher.py fit STUDENT.zip DATA.npz [DATA2.npz ...] [--out FIT.json]
@@ -22,17 +23,24 @@ the student keeps walking as MODEL does).
 The planner knows what no robot does (the exact state, and a simulator to try 25-321 futures per push): it is a
 teacher and a measure of what the action space allows, not a controller.
 
+``dagger``: the same episodes and search, but the teacher closes the loop. After the push an imperfect student acts
+(MODEL's mean plus ``--blend`` times the plan's offset: 0 is MODEL alone, 1 the teacher), and at every segment
+boundary the search plans again from the state it reached, warm-started with the rest of the last plan. Each
+state it passed through is labelled with MODEL's mean plus the offset that the plan made there asks for (kind
+``replanned``): the corrections that an open-loop lesson lacks once an imitation has drifted from it.
+
 ``anchors``: MODEL's own walk, without pushes, at each command of ``--speeds`` (``--episodes`` each, friction
 U(0.5, 1.0); ``--randomize``: the training randomization of masses, motors, latency and sensor noise too), every
 ``--anchor-every`` step: pairs in ``collect``'s format (all of kind 0), so that a student taught lessons at one
 command keeps walking at the others as MODEL does.
 
 ``distill``: MODEL's actor regressed on those pairs (weighted mean squared error of its mean action, Adam:
-``--planned-weight`` for the planner's pairs, ``--walk-weight`` for those of MODEL's own walk, 1 for its own
-recoveries), the critic and the exploration noise left as they are: a model zip that ``biped eval`` runs like any
-other.
+``--planned-weight`` for the planner's pairs, planned or replanned, ``--walk-weight`` for those of MODEL's own
+walk, 1 for its own recoveries), the critic and the exploration noise left as they are: a model zip that ``biped
+eval`` runs like any other.
 
-``fit``: MODEL's mean squared error on each data file's pairs, kind by kind (walk, its own recoveries, planned).
+``fit``: MODEL's mean squared error on each data file's pairs, kind by kind (walk, its own recoveries, planned,
+replanned).
 """
 
 from __future__ import annotations
@@ -87,6 +95,7 @@ class MeanActor:
 
         state = model.policy.actor_state
         self.params = state.params
+        self.n_actions = int(np.prod(model.action_space.shape))
         self._f = jax.jit(lambda p, o: state.apply_fn(p, o).mean())
 
     def __call__(self, obs: NDArray[np.float32]) -> NDArray[np.float64]:
@@ -131,9 +140,15 @@ def rollouts(
 
 
 def search(
-    snapshot: Any, obs0: NDArray[np.float32], actor: MeanActor, args: argparse.Namespace, rng: np.random.Generator
+    snapshot: Any,
+    obs0: NDArray[np.float32],
+    actor: MeanActor,
+    args: argparse.Namespace,
+    rng: np.random.Generator,
+    warm: NDArray[np.float64] | None = None,
 ) -> tuple[int, NDArray[np.float32] | None, NDArray[np.float64] | None, NDArray[np.float64] | None]:
-    """Cross-entropy search for an offset sequence that survives, the zero offset (MODEL alone) first. The elite
+    """Cross-entropy search for an offset sequence that survives, the zero offset (MODEL alone) first, or ``warm``
+    (a plan from a moment before: if it still survives it is kept at once, else the search starts from it). The elite
     are the survivors with the smallest offsets (then the longest survivals); after ``--min-iterations`` rounds the
     search stops as soon as the distribution's mean survives, and that mean is the lesson: an average of many
     survivors, not one lucky draw. With ``--replicas K``, every candidate is rolled out K times with
@@ -155,7 +170,7 @@ def search(
         kept = ~np.isnan(o).any(1)  # the steps after an episode's end (a push late in it) hold nothing
         return o[kept], t[kept]
 
-    mu = np.zeros(shape)
+    mu = np.zeros(shape) if warm is None else warm.copy()
     s, o, t = judge(mu[None])
     if s[0] >= args.judged_steps:
         return k, *lesson(o, t), mu
@@ -213,6 +228,31 @@ def prune(
     return mu, o, t, tries
 
 
+def walk_to_push(
+    env: Any, actor: MeanActor, seed: int, anchor_every: int
+) -> tuple[NDArray[np.float32], Any, NDArray[np.float32], NDArray[np.float64], bool]:
+    """MODEL's walk in the episode of ``seed`` up to its push: the observation there, the push, MODEL's own pairs
+    every ``anchor_every`` step on the way, and whether the episode ended before it."""
+    obs, _ = env.reset(seed=seed)
+    (push,) = env.pusher.pushes
+    done, steps, before_o, before_t = False, 0, [], []
+    while env.sim.time + env.control_dt <= push.t0 + 1e-9 and not done:
+        mean = actor(obs)[0]
+        if steps % anchor_every == 0:
+            before_o.append(obs.copy())
+            before_t.append(mean)
+        obs, _, terminated, truncated, _ = env.step(np.clip(mean, -1, 1).astype(np.float32))
+        done, steps = terminated or truncated, steps + 1
+    n = actor.n_actions
+    return (
+        obs,
+        push,
+        np.array(before_o, np.float32).reshape(-1, obs.size),
+        np.array(before_t).reshape(-1, n),
+        done,
+    )
+
+
 def collect(args: argparse.Namespace) -> int:
     _, kw, actor = sbx_actor(args.model)
     env = make_env(kw, (args.impulse[0], args.impulse[-1]))
@@ -224,24 +264,15 @@ def collect(args: argparse.Namespace) -> int:
     t_start = time.time()
     for k in range(args.scenarios):
         seed = args.seed + k
-        obs, _ = env.reset(seed=seed)
-        (push,) = env.pusher.pushes
-        done, steps, before_o, before_t = False, 0, [], []
-        while env.sim.time + env.control_dt <= push.t0 + 1e-9 and not done:
-            mean = actor(obs)[0]
-            if steps % args.anchor_every == 0:
-                before_o.append(obs.copy())
-                before_t.append(mean)
-            obs, _, terminated, truncated, _ = env.step(np.clip(mean, -1, 1).astype(np.float32))
-            done, steps = terminated or truncated, steps + 1
+        obs, push, before_o, before_t, done = walk_to_push(env, actor, seed, args.anchor_every)
         if done:  # a fall before the push (none expected on the nominal walk)
             log.append({"seed": seed, "t_push": push.t0, "impulse": push.impulse, "result": "fell before the push"})
             continue
         t0 = time.time()
         spent, o, t, off = search(env, obs, actor, args, rng)
         row = {"seed": seed, "t_push": round(push.t0, 3), "impulse": round(push.impulse, 3), "rollouts": spent}
-        obs_rows.append(np.array(before_o, np.float32))
-        target_rows.append(np.array(before_t))
+        obs_rows.append(before_o)
+        target_rows.append(before_t)
         kind_rows.append(np.zeros(len(before_o), np.int8))
         if o is None or t is None or off is None:
             row["result"] = "not found"
@@ -264,6 +295,104 @@ def collect(args: argparse.Namespace) -> int:
         "judged_steps": args.judged_steps,
         "policy_survives": sum(r["result"] == "policy survives" for r in log),
         "planned": sum(r["result"] == "planned" for r in log),
+        "not_found": sum(r["result"] == "not found" for r in log),
+        "wall_s": round(time.time() - t_start, 1),
+        "scenarios_log": log,
+    }
+    save_pairs(
+        Path(args.out), np.concatenate(obs_rows), np.concatenate(target_rows), np.concatenate(kind_rows), summary
+    )
+    return 0
+
+
+def dagger(args: argparse.Namespace) -> int:
+    """DAgger with a replanning teacher: in each pushed episode a student that takes in part of the teacher's plan
+    acts after the push (MODEL's mean plus ``blend`` times the plan's offset, ``blend`` drawn per episode from
+    ``--blend``: 0 is MODEL alone, 1 the teacher), and the states it reaches are labelled by a plan made from each
+    of them. At the push, and at every segment boundary after it (``--replans`` times at most), the search
+    plans from the present state, warm-started with the rest of the previous plan; the steps of the next segment
+    are labelled MODEL's mean plus the plan's first segment. It stops replanning when the plan is zero (MODEL
+    alone survives from there) or when no plan is found; MODEL then walks alone to the judged time. Pushes that
+    MODEL survives alone give its own recovery, as in ``collect``."""
+    _, kw, actor = sbx_actor(args.model)
+    env = make_env(kw, (args.impulse[0], args.impulse[-1]))
+    rng = np.random.default_rng(args.seed)
+    obs_rows: list[NDArray[np.float32]] = []
+    target_rows: list[NDArray[np.float64]] = []
+    kind_rows: list[NDArray[np.int8]] = []
+    log: list[dict[str, Any]] = []
+    t_start = time.time()
+    for k in range(args.scenarios):
+        seed = args.seed + k
+        obs, push, before_o, before_t, done = walk_to_push(env, actor, seed, args.anchor_every)
+        if done:
+            log.append({"seed": seed, "t_push": push.t0, "impulse": push.impulse, "result": "fell before the push"})
+            continue
+        obs_rows.append(before_o)
+        target_rows.append(before_t)
+        kind_rows.append(np.zeros(len(before_o), np.int8))
+        t0 = time.time()
+        row: dict[str, Any] = {"seed": seed, "t_push": round(push.t0, 3), "impulse": round(push.impulse, 3)}
+        spent, o, t, plan = search(env, obs, actor, args, rng)
+        if plan is None or o is None or t is None:
+            row["result"] = "not found"
+        elif not plan.any():
+            row["result"] = "policy survives"
+            obs_rows.append(o)
+            target_rows.append(t)
+            kind_rows.append(np.ones(len(o), np.int8))
+        else:
+            pairs_o, pairs_t, outcome, replans, after = [], [], "", 0, 0
+            blend = float(rng.uniform(args.blend[0], args.blend[-1]))
+            row["blend"] = round(blend, 3)
+            while not outcome:
+                for _ in range(args.segment_steps):
+                    mean = actor(obs)[0]
+                    pairs_o.append(obs.copy())
+                    pairs_t.append(mean + plan[0])
+                    act = mean + blend * plan[0]
+                    obs, _, terminated, truncated, _ = env.step(np.clip(act, -1, 1).astype(np.float32))
+                    after += 1
+                    if terminated or truncated:
+                        outcome = "fell" if terminated else "stood"
+                        break
+                if outcome or replans == args.replans:
+                    break
+                warm = np.concatenate([plan[1:], np.zeros_like(plan[:1])])
+                tried, _, _, new = search(env, obs, actor, args, rng, warm)
+                spent, replans = spent + tried, replans + 1
+                if new is None:
+                    row["lost_after_steps"] = after  # no plan from where MODEL had got to
+                    break
+                plan = new
+                if not plan.any():
+                    row["handed_back_after_steps"] = after
+                    break
+            while not outcome and after < args.judged_steps:  # MODEL alone to the judged time
+                obs, _, terminated, truncated, _ = env.step(np.clip(actor(obs)[0], -1, 1).astype(np.float32))
+                after += 1
+                outcome = "fell" if terminated else "stood" if truncated else ""
+            row.update(result="replanned", replans=replans, pairs=len(pairs_o), stood=outcome != "fell")
+            obs_rows.append(np.array(pairs_o, np.float32))
+            target_rows.append(np.array(pairs_t))
+            kind_rows.append(np.full(len(pairs_o), 3, np.int8))
+        row.update(rollouts=spent, s=round(time.time() - t0, 1))
+        print(json.dumps(row), flush=True)
+        log.append(row)
+    replanned = [r for r in log if r["result"] == "replanned"]
+    summary = {
+        "model": args.model,
+        "scenarios": args.scenarios,
+        "seed": args.seed,
+        "impulse_ns": args.impulse,
+        "search": {k: getattr(args, k) for k in SEARCH_KEYS},
+        "judged_steps": args.judged_steps,
+        "replans": args.replans,
+        "blend": args.blend,
+        "policy_survives": sum(r["result"] == "policy survives" for r in log),
+        "replanned": len(replanned),
+        "replanned_stood": sum(r["stood"] for r in replanned),
+        "replanned_lost": sum("lost_after_steps" in r for r in replanned),
         "not_found": sum(r["result"] == "not found" for r in log),
         "wall_s": round(time.time() - t_start, 1),
         "scenarios_log": log,
@@ -341,7 +470,7 @@ def anchors(args: argparse.Namespace) -> int:
 
 
 #: The kinds of pair in the data, by their code in its ``kind`` array.
-KINDS = {0: "walk", 1: "own_recovery", 2: "planned"}
+KINDS = {0: "walk", 1: "own_recovery", 2: "planned", 3: "replanned"}
 
 
 def load_data(paths: list[str], model_path: str) -> tuple[list[Any], Any, MeanActor]:
@@ -391,7 +520,7 @@ def distill(args: argparse.Namespace) -> int:
     obs = np.concatenate([d["obs"] for d in data]).astype(np.float32)
     target = np.concatenate([d["target"] for d in data]).astype(np.float32)
     kind = np.concatenate([d["kind"] for d in data])
-    weight = np.select([kind == 2, kind == 0], [args.planned_weight, args.walk_weight], 1.0).astype(np.float32)
+    weight = np.select([kind >= 2, kind == 0], [args.planned_weight, args.walk_weight], 1.0).astype(np.float32)
     state = model.policy.actor_state
     apply = state.apply_fn
 
@@ -434,13 +563,10 @@ def distill(args: argparse.Namespace) -> int:
     return 0
 
 
-def main() -> int:
+def search_parser(c: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The flags of ``collect`` and ``dagger``: MODEL, the pushed episodes and the search."""
     from biped.cli.common import bounded_float, int_in_range
-    from biped.errors import BipedError
 
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = p.add_subparsers(dest="cmd", required=True)
-    c = sub.add_parser("collect")
     c.add_argument("model")
     c.add_argument("--scenarios", type=int_in_range("--scenarios", 1), default=200)
     c.add_argument("--seed", type=int_in_range("--seed", 0), default=4_000_000)
@@ -467,7 +593,27 @@ def main() -> int:
     )
     c.add_argument("--judged-steps", type=int_in_range("--judged-steps", 1), default=125)
     c.add_argument("--anchor-every", type=int_in_range("--anchor-every", 1), default=3)
+    return c
+
+
+def main() -> int:
+    from biped.cli.common import bounded_float, int_in_range
+    from biped.errors import BipedError
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    c = search_parser(sub.add_parser("collect"))
     c.add_argument("--out", required=True)
+    g = search_parser(sub.add_parser("dagger"))
+    g.add_argument("--replans", type=int_in_range("--replans", 0), default=12, help="plans after the push's, at most")
+    g.add_argument(
+        "--blend",
+        type=bounded_float("--blend", 0.0, 1.0, lo_open=False),
+        nargs="+",
+        default=[0.5, 1.0],
+        help="the share of the plan's offset that the acting student takes in: one, or LOW HIGH",
+    )
+    g.add_argument("--out", required=True)
     a = sub.add_parser("anchors")
     a.add_argument("model")
     a.add_argument("--speeds", type=bounded_float("--speeds", 0.0, 1.0, lo_open=False), nargs="+", required=True)
@@ -501,10 +647,13 @@ def main() -> int:
     f.add_argument("data", nargs="+")
     f.add_argument("--out", help="a JSON file for the table")
     args = p.parse_args()
-    if args.cmd == "collect" and (len(args.impulse) > 2 or args.impulse[0] > args.impulse[-1]):
+    if args.cmd in ("collect", "dagger") and (len(args.impulse) > 2 or args.impulse[0] > args.impulse[-1]):
         p.error(f"--impulse: one value, or LOW HIGH with LOW <= HIGH (got {args.impulse})")
+    if args.cmd == "dagger" and (len(args.blend) > 2 or args.blend[0] > args.blend[-1]):
+        p.error(f"--blend: one value, or LOW HIGH with LOW <= HIGH in [0, 1] (got {args.blend})")
     try:
-        return {"collect": collect, "anchors": anchors, "distill": distill, "fit": fit}[args.cmd](args)
+        commands = {"collect": collect, "dagger": dagger, "anchors": anchors, "distill": distill, "fit": fit}
+        return commands[args.cmd](args)
     except BipedError as err:
         print(f"push_teacher: error: {err}", file=sys.stderr)
         return 2

@@ -1,6 +1,7 @@
 """``benchmarks/push_teacher.py``, the pipeline behind the shipped walking policy: its anchors are the policy's own
 mean actions on the observations it met, a distillation on them alone leaves the actor where it was, ``fit``
-measures a policy's error on such pairs, pruning keeps only the offsets that survival needs, and bad input is one
+measures a policy's error on such pairs, pruning keeps only the offsets that survival needs, a warm plan that
+still survives is kept, the replanning teacher labels the states an acting student reaches, and bad input is one
 line and exit 2."""
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import importlib.util
 import json
 import sys
 from pathlib import Path
-from types import ModuleType
+from types import ModuleType, SimpleNamespace
 
 import numpy as np
 import pytest
@@ -114,6 +115,8 @@ def test_pruning_keeps_only_the_offsets_that_survival_needs() -> None:
         (["distill", WALK, "missing.npz", "--out", "s.zip"], "missing.npz: no such data file"),
         (["fit", WALK, "missing.npz", "--out", "f.json"], "missing.npz: no such data file"),
         (["collect", WALK, "--impulse", "2", "1", "--out", "x.npz"], "--impulse"),
+        (["dagger", WALK, "--blend", "0.9", "0.2", "--out", "x.npz"], "--blend"),
+        (["dagger", WALK, "--blend", "1.5", "--out", "x.npz"], "--blend"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(
@@ -145,3 +148,101 @@ def test_data_of_another_observation_width_is_one_line_and_exit_2(
     err = capsys.readouterr().err
     assert "narrow.npz: observations of 5 entries" in err.strip().splitlines()[-1] and "Traceback" not in err
     assert not out.exists()
+
+
+class Tilt:
+    """A toy of the pushed walk for the teacher's loops: a tilt ``x`` that grows by 10 % a control step unless the
+    first action pushes it back (``x ← 1.1·x − 0.3·a``), a fall at ``|x| > 2``, a push that sets it to 1 at
+    ``t0``, an episode of 3 s. MODEL's mean action is zero: it falls after every push."""
+
+    n_actions, control_dt, t0, horizon = 1, 0.02, 0.1, 3.0
+
+    def __init__(self) -> None:
+        self.sim = SimpleNamespace(time=0.0)
+        self.pusher = SimpleNamespace(pushes=[SimpleNamespace(t0=self.t0, impulse=2.0)])
+        self.x, self.pushed = 0.0, False
+
+    def reset(self, seed: int) -> tuple[np.ndarray, dict[str, float]]:
+        self.sim.time, self.x, self.pushed = 0.0, 0.0, False
+        return np.array([self.x], np.float32), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, float]]:
+        self.sim.time += self.control_dt
+        if not self.pushed and self.sim.time >= self.t0 - 1e-9:
+            self.x, self.pushed = 1.0, True
+        self.x = 1.1 * self.x - 0.3 * float(action[0])
+        ended = self.sim.time >= self.horizon - 1e-9
+        return np.array([self.x], np.float32), 0.0, abs(self.x) > 2.0, ended, {}
+
+
+class StandStill:
+    n_actions = 1
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return np.zeros((np.atleast_2d(obs).shape[0], 1))
+
+
+def search_args(**kw: object) -> argparse.Namespace:
+    base: dict[str, object] = dict(
+        model="toy",
+        scenarios=2,
+        seed=0,
+        impulse=[2.0],
+        population=16,
+        iterations=6,
+        min_iterations=1,
+        sigma=0.5,
+        segments=3,
+        segment_steps=4,
+        replicas=1,
+        action_noise=0.0,
+        prune=False,
+        judged_steps=20,
+        anchor_every=1,
+    )
+    return argparse.Namespace(**{**base, **kw})
+
+
+def test_a_warm_plan_that_still_survives_is_kept_without_a_search() -> None:
+    pt = teacher()
+    env = Tilt()
+    env.reset(seed=0)
+    env.x = 1.0
+    warm = np.full((3, 1), 0.6)
+    spent, o, t, plan = pt.search(
+        env, np.array([1.0], np.float32), StandStill(), search_args(), np.random.default_rng(0), warm
+    )
+    assert spent == 1 and plan is not None and o is not None and t is not None
+    np.testing.assert_array_equal(plan, warm)
+    np.testing.assert_allclose(t[:12, 0], 0.6)  # its rollout's targets: the mean (0) plus the warm offsets
+    spent, _, _, plan = pt.search(
+        env, np.array([1.0], np.float32), StandStill(), search_args(), np.random.default_rng(0)
+    )
+    assert spent > 1 and plan is not None and plan.any()  # from zero, the same state needs a search
+
+
+@pytest.mark.parametrize("blend", [1.0, 0.0])
+def test_dagger_labels_the_states_the_acting_student_reaches(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, blend: float
+) -> None:
+    """With the whole plan acting (blend 1) the replanning teacher saves every push; with MODEL alone acting
+    (blend 0) it falls, and every state it passed through on the way is labelled with the push-back that a plan
+    from there asks for (MODEL's own action there is 0)."""
+    pt = teacher()
+    monkeypatch.setattr(pt, "sbx_actor", lambda path: (None, {}, StandStill()))
+    monkeypatch.setattr(pt, "make_env", lambda kw, impulse: Tilt())
+    out = tmp_path / "dagger.npz"
+    assert pt.dagger(search_args(replans=12, blend=[blend], out=str(out))) == 0
+    data, summary = np.load(out), json.loads(out.with_suffix(".json").read_text())
+    assert summary["replanned"] == 2 and summary["policy_survives"] == summary["not_found"] == 0
+    walk = data["kind"] == 0
+    assert walk.sum() == 2 * 5 and not data["target"][walk].any()  # 5 steps to the push, MODEL's zero action
+    labels, states = data["target"][data["kind"] == 3, 0], data["obs"][data["kind"] == 3, 0]
+    assert labels[0] > 0  # right after the push: push back
+    if blend == 1.0:
+        assert summary["replanned_stood"] == 2
+        assert all(r["replans"] >= 1 for r in summary["scenarios_log"])
+    else:
+        assert summary["replanned_stood"] == 0
+        assert (labels > 0).all()  # tilted further and further, it is told to push back at every step
+        assert states.max() > 1.5  # it got far from where the push left it, and was labelled there too
