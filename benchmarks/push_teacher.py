@@ -15,10 +15,11 @@ MODEL's actions (``--segments`` piecewise-constant segments of ``--segment-steps
 after which the robot still stands ``--judged-steps`` control steps later. Its elite are the survivors with the
 smallest offsets, and the lesson is the elite's mean once that mean survives itself (after ``--min-iterations``
 rounds at least); with ``--prune``, every segment and then every entry of it that survival does not need is set to
-zero. When MODEL survives the push alone, no search is needed. Written (``--out``, and a JSON summary
-beside it with one row per push): the actor's observations and the actions to learn (MODEL's mean action plus the
-offset) along the lesson, and along the walk before the push (MODEL's own, every ``--anchor-every`` step, so that
-the student keeps walking as MODEL does).
+zero; with ``--lessons M``, M searches are made from the push and the lesson is their mean where that survives.
+When MODEL survives the push alone, no search is needed. Written (``--out``, and a JSON summary beside it with one
+row per push): the actor's observations and the actions to learn (MODEL's mean action plus the offset) along the
+lesson, and along the walk before the push (MODEL's own, every ``--anchor-every`` step, so that the student keeps
+walking as MODEL does).
 
 The planner knows what no robot does (the exact state, and a simulator to try 25-321 futures per push): it is a
 teacher and a measure of what the action space allows, not a controller.
@@ -139,6 +140,34 @@ def rollouts(
     return survived, all_obs, targets
 
 
+Judge = Callable[[NDArray[np.float64]], tuple[NDArray[np.int64], NDArray[np.float32], NDArray[np.float64]]]
+
+
+def make_judge(
+    snapshot: Any, obs0: NDArray[np.float32], actor: MeanActor, args: argparse.Namespace, rng: np.random.Generator
+) -> Judge:
+    """Candidates' survival from ``snapshot``: each rolled out ``--replicas`` times with ``--action-noise`` on its
+    executed actions, surviving only if every replica does (the control steps survived, and the rollouts)."""
+    k = args.replicas
+
+    def judge(cand: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float32], NDArray[np.float64]]:
+        reps = np.repeat(cand, k, 0)
+        noise = None
+        if args.action_noise > 0:
+            noise = args.action_noise * rng.standard_normal((len(reps), args.judged_steps, snapshot.n_actions))
+        s, o, t = rollouts(snapshot, obs0, actor, reps, args.segment_steps, args.judged_steps, noise)
+        return s.reshape(len(cand), k).min(1), o, t
+
+    return judge
+
+
+def flat(o: NDArray[np.float32], t: NDArray[np.float64]) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
+    """Rollouts' pairs, one row per step, without the steps after an episode's end (a push late in it)."""
+    o, t = o.reshape(-1, o.shape[-1]), t.reshape(-1, t.shape[-1])
+    kept = ~np.isnan(o).any(1)
+    return o[kept], t[kept]
+
+
 def search(
     snapshot: Any,
     obs0: NDArray[np.float32],
@@ -156,24 +185,11 @@ def search(
     kept. Returns the rollouts spent and the lesson's observations, targets (stacked over the replicas) and
     offsets (None: no mean survived)."""
     shape, k = (args.segments, snapshot.n_actions), args.replicas
-
-    def judge(cand: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float32], NDArray[np.float64]]:
-        reps = np.repeat(cand, k, 0)
-        noise = None
-        if args.action_noise > 0:
-            noise = args.action_noise * rng.standard_normal((len(reps), args.judged_steps, shape[1]))
-        s, o, t = rollouts(snapshot, obs0, actor, reps, args.segment_steps, args.judged_steps, noise)
-        return s.reshape(len(cand), k).min(1), o, t
-
-    def lesson(o: NDArray[np.float32], t: NDArray[np.float64]) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
-        o, t = o.reshape(-1, o.shape[-1]), t.reshape(-1, t.shape[-1])
-        kept = ~np.isnan(o).any(1)  # the steps after an episode's end (a push late in it) hold nothing
-        return o[kept], t[kept]
-
+    judge = make_judge(snapshot, obs0, actor, args, rng)
     mu = np.zeros(shape) if warm is None else warm.copy()
     s, o, t = judge(mu[None])
     if s[0] >= args.judged_steps:
-        return k, *lesson(o, t), mu
+        return k, *flat(o, t), mu
     sd, spent = np.full(shape, args.sigma), k
     n_elite = max(2, args.population // 5)
     for it in range(args.iterations):
@@ -189,11 +205,36 @@ def search(
             if args.prune:
                 mu, o, t, tries = prune(mu, o, t, judge, args.judged_steps)
                 spent += tries * k
-            return spent, *lesson(o, t), mu
+            return spent, *flat(o, t), mu
     return spent, None, None, None
 
 
-Judge = Callable[[NDArray[np.float64]], tuple[NDArray[np.int64], NDArray[np.float32], NDArray[np.float64]]]
+def averaged(
+    snapshot: Any,
+    obs0: NDArray[np.float32],
+    actor: MeanActor,
+    args: argparse.Namespace,
+    rng: np.random.Generator,
+    lesson: tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.float64]],
+) -> tuple[int, NDArray[np.float32], NDArray[np.float64], NDArray[np.float64], int]:
+    """``--lessons M``: M − 1 more searches from the same state, and the mean of the lessons found if that mean
+    survives (else ``lesson``, the first). Two searches from one state find lessons that share only about a third
+    of their variance (docs/RESULTS.md, "Pushes"): a student taught one of them learns that search's noise too.
+    Returns the rollouts spent, the lesson's pairs and offsets, and the lessons averaged (1: none)."""
+    o, t, mu = lesson
+    found, spent = [mu], 0
+    for _ in range(args.lessons - 1):
+        tried, _, _, other = search(snapshot, obs0, actor, args, rng)
+        spent += tried
+        if other is not None and other.any():
+            found.append(other)
+    if len(found) > 1:
+        mean = np.mean(found, axis=0)
+        s, o2, t2 = make_judge(snapshot, obs0, actor, args, rng)(mean[None])
+        spent += args.replicas
+        if s[0] >= args.judged_steps:
+            return spent, *flat(o2, t2), mean, len(found)
+    return spent, o, t, mu, 1
 
 
 def prune(
@@ -270,7 +311,11 @@ def collect(args: argparse.Namespace) -> int:
             continue
         t0 = time.time()
         spent, o, t, off = search(env, obs, actor, args, rng)
-        row = {"seed": seed, "t_push": round(push.t0, 3), "impulse": round(push.impulse, 3), "rollouts": spent}
+        row = {"seed": seed, "t_push": round(push.t0, 3), "impulse": round(push.impulse, 3)}
+        if args.lessons > 1 and o is not None and t is not None and off is not None and off.any():
+            more, o, t, off, row["lessons_averaged"] = averaged(env, obs, actor, args, rng, (o, t, off))
+            spent += more
+        row["rollouts"] = spent
         obs_rows.append(before_o)
         target_rows.append(before_t)
         kind_rows.append(np.zeros(len(before_o), np.int8))
@@ -292,9 +337,11 @@ def collect(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "impulse_ns": args.impulse,
         "search": {k: getattr(args, k) for k in SEARCH_KEYS},
+        "lessons": args.lessons,
         "judged_steps": args.judged_steps,
         "policy_survives": sum(r["result"] == "policy survives" for r in log),
         "planned": sum(r["result"] == "planned" for r in log),
+        "averaged": sum(r.get("lessons_averaged", 1) > 1 for r in log),
         "not_found": sum(r["result"] == "not found" for r in log),
         "wall_s": round(time.time() - t_start, 1),
         "scenarios_log": log,
@@ -603,6 +650,12 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
     c = search_parser(sub.add_parser("collect"))
+    c.add_argument(
+        "--lessons",
+        type=int_in_range("--lessons", 1),
+        default=1,
+        help="searches per push; the lesson is their mean if it survives",
+    )
     c.add_argument("--out", required=True)
     g = search_parser(sub.add_parser("dagger"))
     g.add_argument("--replans", type=int_in_range("--replans", 0), default=12, help="plans after the push's, at most")

@@ -1,8 +1,8 @@
 """``benchmarks/push_teacher.py``, the pipeline behind the shipped walking policy: its anchors are the policy's own
 mean actions on the observations it met, a distillation on them alone leaves the actor where it was, ``fit``
-measures a policy's error on such pairs, pruning keeps only the offsets that survival needs, a warm plan that
-still survives is kept, the replanning teacher labels the states an acting student reaches, and bad input is one
-line and exit 2."""
+measures a policy's error on such pairs, pruning keeps only the offsets that survival needs, a warm plan that still
+survives is kept, lessons are averaged only where their mean survives, the replanning teacher labels the states an
+acting student reaches, and bad input is one line and exit 2."""
 
 from __future__ import annotations
 
@@ -246,3 +246,25 @@ def test_dagger_labels_the_states_the_acting_student_reaches(
         assert summary["replanned_stood"] == 0
         assert (labels > 0).all()  # tilted further and further, it is told to push back at every step
         assert states.max() > 1.5  # it got far from where the push left it, and was labelled there too
+
+
+@pytest.mark.parametrize(("second", "expected", "count"), [(0.4, 0.5, 2), (-0.6, 0.6, 1)])
+def test_lessons_are_averaged_only_when_their_mean_survives(
+    monkeypatch: pytest.MonkeyPatch, second: float, expected: float, count: int
+) -> None:
+    """A first lesson of 0.6 and a second search that finds ``second``: their mean (0.5) is kept when it still
+    pushes the toy back, the first lesson when the mean (0) lets it fall."""
+    pt = teacher()
+    env = Tilt()
+    env.reset(seed=0)
+    env.x = 1.0
+    first = np.full((3, 1), 0.6)
+    monkeypatch.setattr(pt, "search", lambda *a, **k: (5, None, None, np.full((3, 1), second)))
+    o0, t0 = np.zeros((20, 1), np.float32), np.full((20, 1), 0.6)  # the first lesson's pairs
+    args = search_args(lessons=2)
+    spent, _, t, plan, n = pt.averaged(
+        env, np.array([1.0], np.float32), StandStill(), args, np.random.default_rng(0), (o0, t0, first)
+    )
+    assert spent == 5 + 1 and n == count
+    np.testing.assert_allclose(plan, expected)
+    np.testing.assert_allclose(t[:12, 0], expected)  # the pairs are the kept lesson's rollout
