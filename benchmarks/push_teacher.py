@@ -6,6 +6,8 @@ planner on top of a walking policy, and the policy taught what the planner found
     .venv/bin/python benchmarks/push_teacher.py anchors MODEL --speeds 0 0.25 0.5 --episodes 4 --out ANCHORS.npz
     .venv/bin/python benchmarks/push_teacher.py distill MODEL DATA.npz [DATA2.npz ...] --out STUDENT.zip
     .venv/bin/python benchmarks/push_teacher.py fit STUDENT.zip DATA.npz [DATA2.npz ...] [--out FIT.json]
+    .venv/bin/python benchmarks/push_teacher.py agree MODEL --scenarios 24 --seed 4700000 --replicas 3 --out AGREE.json
+    .venv/bin/python benchmarks/push_teacher.py generalize DATA.npz --heldout D2.npz [--time-since-push] --out G.json
 
 ``collect``: episodes of the walking task's pushed evaluation (nominal robot, friction U(0.5, 1.0), the command
 0.23 m/s, one push of ``--impulse`` N·s, ± x, at a random time mid-walk), on seeds ``--seed`` on (the evaluation's
@@ -42,7 +44,10 @@ eval`` runs like any other.
 
 ``fit``: MODEL's mean squared error on each data file's pairs, kind by kind (walk, its own recoveries, planned,
 replanned).
-"""
+
+``agree``: two searches from each push state with independent search noise, and how alike their lessons are.
+``generalize``: an MLP fitted from scratch on lesson pairs and measured on held-out ones, with or without the time
+since the push as an input (what a student with memory could at best know of the push)."""
 
 from __future__ import annotations
 
@@ -556,6 +561,148 @@ def fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def agree(args: argparse.Namespace) -> int:
+    """How consistent the teacher is: two searches, with independent search noise, from the same push state of
+    MODEL. For each push that both save with a lesson: the lessons' RMS, the RMS of their difference, the
+    correlation of their entries, and whether their mean survives (judged as the lessons were)."""
+    _, kw, actor = sbx_actor(args.model)
+    env = make_env(kw, (args.impulse[0], args.impulse[-1]))
+    rng = np.random.default_rng(args.seed)
+    log: list[dict[str, Any]] = []
+    t_start = time.time()
+    for k in range(args.scenarios):
+        obs, push, _, _, done = walk_to_push(env, actor, args.seed + k, args.anchor_every)
+        row: dict[str, Any] = {"seed": args.seed + k, "impulse": round(push.impulse, 3)}
+        if done:
+            row["result"] = "fell before the push"
+        else:
+            a, b = (search(env, obs, actor, args, rng)[3] for _ in range(2))
+            if a is None or b is None:
+                row["result"] = "not found by one"
+            elif not a.any() or not b.any():
+                row["result"] = "policy survives"
+            else:
+                s, _, _ = make_judge(env, obs, actor, args, rng)(((a + b) / 2)[None])
+                row.update(
+                    result="two lessons",
+                    rms=[round(float(np.sqrt((x**2).mean())), 3) for x in (a, b)],
+                    rms_difference=round(float(np.sqrt(((a - b) ** 2).mean())), 3),
+                    correlation=round(float(np.corrcoef(a.ravel(), b.ravel())[0, 1]), 3),
+                    mean_survives=bool(s[0] >= args.judged_steps),
+                )
+        print(json.dumps(row), flush=True)
+        log.append(row)
+    two = [r for r in log if r["result"] == "two lessons"]
+    summary = {
+        "model": args.model,
+        "scenarios": args.scenarios,
+        "seed": args.seed,
+        "impulse_ns": args.impulse,
+        "search": {k: getattr(args, k) for k in SEARCH_KEYS},
+        "judged_steps": args.judged_steps,
+        "two_lessons": len(two),
+        "median_correlation": float(np.median([r["correlation"] for r in two])) if two else None,
+        "median_rms": float(np.median([r["rms"] for r in two])) if two else None,
+        "median_rms_difference": float(np.median([r["rms_difference"] for r in two])) if two else None,
+        "mean_survives": sum(r["mean_survives"] for r in two),
+        "wall_s": round(time.time() - t_start, 1),
+        "scenarios_log": log,
+    }
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(summary, indent=1))
+    print(json.dumps({k: v for k, v in summary.items() if k != "scenarios_log"}))
+    return 0
+
+
+def steps_since_push(path: str, kind: NDArray[np.int8]) -> NDArray[np.float64]:
+    """Each pair's control steps since its push (−1 on the walk before it), from the layout ``collect`` writes:
+    each push's walk, then its lesson's rollouts, one replica after another (the replicas from its summary)."""
+    summary = Path(path).with_suffix(".json")
+    replicas = json.loads(summary.read_text())["search"]["replicas"] if summary.is_file() else 1
+    since = np.full(len(kind), -1.0)
+    edges = np.flatnonzero(np.diff(kind.astype(int))) + 1
+    for a, b in zip(np.r_[0, edges], np.r_[edges, len(kind)], strict=True):
+        if kind[a] != 0:
+            per = (b - a) // replicas if (b - a) % replicas == 0 else b - a
+            since[a:b] = np.arange(b - a) % per
+    return since
+
+
+def generalize(args: argparse.Namespace) -> int:
+    """How well the lessons can be learnt from the state, and whether the time since the push would help: an MLP
+    (``--hidden``, tanh, inputs standardized) fitted from scratch on the TRAIN pairs (weighted as ``distill``
+    weighs them) and measured on the ``--heldout`` pairs, kind by kind, with or without features of the time
+    since the push (``--time-since-push``: exp(−c·τ), τ the steps since it over 125, for c = 1, 2, 4, 8, 16;
+    what a student with memory could at best know of the push)."""
+    import flax.linen as nn
+    import jax
+    import optax
+
+    from biped.errors import ConfigError
+
+    for path in [*args.data, args.heldout]:
+        if not Path(path).is_file():
+            raise ConfigError(f"{path}: no such data file (push_teacher.py collect writes them)")
+
+    def features(path: str) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.int8]]:
+        d = np.load(path)
+        x = d["obs"].astype(np.float32)
+        if args.time_since_push:
+            tau = np.where((since := steps_since_push(path, d["kind"])) < 0, 200.0, since)[:, None] / 125.0
+            x = np.concatenate([x, *(np.exp(-c * tau) for c in (1, 2, 4, 8, 16))], 1).astype(np.float32)
+        return x, d["target"].astype(np.float32), d["kind"]
+
+    train = [features(p) for p in args.data]
+    x, y, kind = (np.concatenate([t[i] for t in train]) for i in range(3))
+    xh, yh, kh = features(args.heldout)
+    if xh.shape[1] != x.shape[1]:
+        raise ConfigError(f"{args.heldout}: observations of another width than the training data")
+    mu, sd = x.mean(0), x.std(0) + 1e-3
+    x, xh = (x - mu) / sd, (xh - mu) / sd
+    w = np.select([kind >= 2, kind == 0], [args.planned_weight, args.walk_weight], 1.0).astype(np.float32)
+
+    class MLP(nn.Module):
+        @nn.compact
+        def __call__(self, h: Any) -> Any:
+            for size in args.hidden:
+                h = nn.tanh(nn.Dense(size)(h))
+            return nn.Dense(y.shape[1])(h)
+
+    net = MLP()
+    params = net.init(jax.random.PRNGKey(args.seed), x[:1])
+    opt = optax.adam(args.lr)
+    opt_state = opt.init(params)
+
+    def loss_fn(p: Any, xb: Any, yb: Any, wb: Any) -> Any:
+        return (wb[:, None] * (net.apply(p, xb) - yb) ** 2).sum() / (wb.sum() * yb.shape[1])
+
+    @jax.jit
+    def update(p: Any, s: Any, xb: Any, yb: Any, wb: Any) -> tuple[Any, Any]:
+        grads = jax.grad(loss_fn)(p, xb, yb, wb)
+        updates, s = opt.update(grads, s, p)
+        return optax.apply_updates(p, updates), s
+
+    rng = np.random.default_rng(args.seed)
+    for _ in range(args.epochs):
+        perm = rng.permutation(len(x))
+        for b in range(0, len(x), args.batch):
+            i = perm[b : b + args.batch]
+            params, opt_state = update(params, opt_state, x[i], y[i], w[i])
+    rows = []
+    for name, xs, ys, ks in (("train", x, y, kind), ("heldout", xh, yh, kh)):
+        err = (np.asarray(net.apply(params, xs)) - ys) ** 2
+        for code, kname in KINDS.items():
+            if (m := ks == code).any():
+                rows.append({"set": name, "kind": kname, "pairs": int(m.sum()), "mse": round(float(err[m].mean()), 5)})
+                print(json.dumps(rows[-1]))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    config = {k: getattr(args, k) for k in ("data", "heldout", "time_since_push", "hidden", "epochs", "lr", "seed")}
+    out.write_text(json.dumps({**config, "fit": rows}, indent=1))
+    return 0
+
+
 def distill(args: argparse.Namespace) -> int:
     import jax
     import jax.numpy as jnp
@@ -695,17 +842,39 @@ def main() -> int:
     )
     d.add_argument("--seed", type=int_in_range("--seed", 0), default=0)
     d.add_argument("--out", required=True)
+    r = search_parser(sub.add_parser("agree"))
+    r.add_argument("--out", required=True)
+    z = sub.add_parser("generalize")
+    z.add_argument("data", nargs="+")
+    z.add_argument("--heldout", required=True)
+    z.add_argument("--time-since-push", action="store_true", help="features of the steps since the push as inputs")
+    z.add_argument("--hidden", type=int_in_range("--hidden", 1), nargs="+", default=[256, 256])
+    z.add_argument("--epochs", type=int_in_range("--epochs", 1), default=150)
+    z.add_argument("--batch", type=int_in_range("--batch", 1), default=256)
+    z.add_argument("--lr", type=bounded_float("--lr", 0.0, 1.0), default=1e-3)
+    z.add_argument("--planned-weight", type=bounded_float("--planned-weight", 0.0), default=5.0)
+    z.add_argument("--walk-weight", type=bounded_float("--walk-weight", 0.0), default=5.0)
+    z.add_argument("--seed", type=int_in_range("--seed", 0), default=0)
+    z.add_argument("--out", required=True)
     f = sub.add_parser("fit")
     f.add_argument("model")
     f.add_argument("data", nargs="+")
     f.add_argument("--out", help="a JSON file for the table")
     args = p.parse_args()
-    if args.cmd in ("collect", "dagger") and (len(args.impulse) > 2 or args.impulse[0] > args.impulse[-1]):
+    if args.cmd in ("collect", "dagger", "agree") and (len(args.impulse) > 2 or args.impulse[0] > args.impulse[-1]):
         p.error(f"--impulse: one value, or LOW HIGH with LOW <= HIGH (got {args.impulse})")
     if args.cmd == "dagger" and (len(args.blend) > 2 or args.blend[0] > args.blend[-1]):
         p.error(f"--blend: one value, or LOW HIGH with LOW <= HIGH in [0, 1] (got {args.blend})")
     try:
-        commands = {"collect": collect, "dagger": dagger, "anchors": anchors, "distill": distill, "fit": fit}
+        commands = {
+            "collect": collect,
+            "dagger": dagger,
+            "agree": agree,
+            "anchors": anchors,
+            "distill": distill,
+            "fit": fit,
+            "generalize": generalize,
+        }
         return commands[args.cmd](args)
     except BipedError as err:
         print(f"push_teacher: error: {err}", file=sys.stderr)

@@ -268,3 +268,57 @@ def test_lessons_are_averaged_only_when_their_mean_survives(
     assert spent == 5 + 1 and n == count
     np.testing.assert_allclose(plan, expected)
     np.testing.assert_allclose(t[:12, 0], expected)  # the pairs are the kept lesson's rollout
+
+
+def lessons_file(path: Path, rng: np.random.Generator, pushes: int) -> None:
+    """Pairs in ``collect``'s layout (3 replicas) whose targets depend on the steps since the push alone: 5 walk
+    pairs (target 0), then a lesson of 3 rollouts of 40 steps (target sin(steps/6)), per push; random observations."""
+    kind, target = [], []
+    for _ in range(pushes):
+        kind += [0] * 5 + [2] * 120
+        target += [0.0] * 5 + list(np.sin(np.tile(np.arange(40), 3) / 6.0))
+    n = len(kind)
+    np.savez(
+        path,
+        obs=rng.normal(size=(n, 4)).astype(np.float32),
+        target=np.array(target)[:, None],
+        kind=np.array(kind, np.int8),
+    )
+    path.with_suffix(".json").write_text(json.dumps({"search": {"replicas": 3}}))
+
+
+def test_steps_since_the_push_are_read_from_the_layout(tmp_path: Path) -> None:
+    pt = teacher()
+    lessons_file(tmp_path / "a.npz", np.random.default_rng(0), 2)
+    since = pt.steps_since_push(str(tmp_path / "a.npz"), np.load(tmp_path / "a.npz")["kind"])
+    expected = np.r_[[-1.0] * 5, np.tile(np.arange(40.0), 3)]
+    np.testing.assert_array_equal(since, np.r_[expected, expected])
+
+
+def test_generalize_learns_what_the_time_since_the_push_explains(tmp_path: Path) -> None:
+    """Targets that only the time since the push explains: with it, held-out lessons are fitted; without it, the
+    error stays near the targets' variance (about 0.5)."""
+    pt = teacher()
+    rng = np.random.default_rng(0)
+    lessons_file(tmp_path / "train.npz", rng, 4)
+    lessons_file(tmp_path / "held.npz", rng, 1)
+    errors = {}
+    for use in (True, False):
+        out = tmp_path / f"g{use}.json"
+        args = argparse.Namespace(
+            data=[str(tmp_path / "train.npz")],
+            heldout=str(tmp_path / "held.npz"),
+            time_since_push=use,
+            hidden=[32],
+            epochs=150,
+            batch=64,
+            lr=3e-3,
+            planned_weight=5.0,
+            walk_weight=5.0,
+            seed=0,
+            out=str(out),
+        )
+        assert pt.generalize(args) == 0
+        rows = json.loads(out.read_text())["fit"]
+        errors[use] = next(r["mse"] for r in rows if r["set"] == "heldout" and r["kind"] == "planned")
+    assert errors[True] < 0.05 < 0.3 < errors[False]
