@@ -322,3 +322,17 @@ def test_generalize_learns_what_the_time_since_the_push_explains(tmp_path: Path)
         rows = json.loads(out.read_text())["fit"]
         errors[use] = next(r["mse"] for r in rows if r["set"] == "heldout" and r["kind"] == "planned")
     assert errors[True] < 0.05 < 0.3 < errors[False]
+
+
+def test_agree_compares_two_independent_lessons_from_one_state(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    pt = teacher()
+    monkeypatch.setattr(pt, "sbx_actor", lambda path: (None, {}, StandStill()))
+    monkeypatch.setattr(pt, "make_env", lambda kw, impulse: Tilt())
+    out = tmp_path / "agree.json"
+    assert pt.agree(search_args(scenarios=3, out=str(out))) == 0
+    summary = json.loads(out.read_text())
+    assert summary["two_lessons"] == 3 and summary["mean_survives"] == 3  # both push back: so does their mean
+    for row in summary["scenarios_log"]:
+        a, b = row["rms"]
+        assert a > 0 and b > 0 and row["rms_difference"] > 0  # two searches, two different lessons
+        assert -1.0 <= row["correlation"] <= 1.0
