@@ -619,7 +619,7 @@ def steps_since_push(path: str, kind: NDArray[np.int8]) -> NDArray[np.float64]:
     """Each pair's control steps since its push (−1 on the walk before it), from the layout ``collect`` writes:
     each push's walk, then its lesson's rollouts, one replica after another (the replicas from its summary)."""
     summary = Path(path).with_suffix(".json")
-    replicas = json.loads(summary.read_text())["search"]["replicas"] if summary.is_file() else 1
+    replicas = json.loads(summary.read_text()).get("search", {}).get("replicas", 1) if summary.is_file() else 1
     since = np.full(len(kind), -1.0)
     edges = np.flatnonzero(np.diff(kind.astype(int))) + 1
     for a, b in zip(np.r_[0, edges], np.r_[edges, len(kind)], strict=True):

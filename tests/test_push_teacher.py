@@ -336,3 +336,10 @@ def test_agree_compares_two_independent_lessons_from_one_state(tmp_path: Path, m
         a, b = row["rms"]
         assert a > 0 and b > 0 and row["rms_difference"] > 0  # two searches, two different lessons
         assert -1.0 <= row["correlation"] <= 1.0
+
+
+def test_steps_since_the_push_of_anchors_are_all_walk(tmp_path: Path) -> None:
+    pt = teacher()
+    kind = np.zeros(4, np.int8)
+    (tmp_path / "anchors.json").write_text(json.dumps({"pairs": 4}))  # an anchors summary: no search in it
+    np.testing.assert_array_equal(pt.steps_since_push(str(tmp_path / "anchors.npz"), kind), -1.0)
