@@ -17,7 +17,8 @@ MODEL's actions (``--segments`` piecewise-constant segments of ``--segment-steps
 after which the robot still stands ``--judged-steps`` control steps later. Its elite are the survivors with the
 smallest offsets, and the lesson is the elite's mean once that mean survives itself (after ``--min-iterations``
 rounds at least); with ``--prune``, every segment and then every entry of it that survival does not need is set to
-zero; with ``--lessons M``, M searches are made from the push and the lesson is their mean where that survives.
+zero; with ``--lessons M``, M searches are made from the push and the lesson is their mean where that survives;
+with ``--search-seed``, every push's search draws the same noise, so that alike states get alike lessons.
 When MODEL survives the push alone, no search is needed. Written (``--out``, and a JSON summary beside it with one
 row per push): the actor's observations and the actions to learn (MODEL's mean action plus the offset) along the
 lesson, and along the walk before the push (MODEL's own, every ``--anchor-every`` step, so that the student keeps
@@ -315,6 +316,8 @@ def collect(args: argparse.Namespace) -> int:
             log.append({"seed": seed, "t_push": push.t0, "impulse": push.impulse, "result": "fell before the push"})
             continue
         t0 = time.time()
+        if args.search_seed is not None:  # the same search noise for every push: alike states, alike lessons
+            rng = np.random.default_rng(args.search_seed)
         spent, o, t, off = search(env, obs, actor, args, rng)
         row = {"seed": seed, "t_push": round(push.t0, 3), "impulse": round(push.impulse, 3)}
         if args.lessons > 1 and o is not None and t is not None and off is not None and off.any():
@@ -343,6 +346,7 @@ def collect(args: argparse.Namespace) -> int:
         "impulse_ns": args.impulse,
         "search": {k: getattr(args, k) for k in SEARCH_KEYS},
         "lessons": args.lessons,
+        "search_seed": args.search_seed,
         "judged_steps": args.judged_steps,
         "policy_survives": sum(r["result"] == "policy survives" for r in log),
         "planned": sum(r["result"] == "planned" for r in log),
@@ -802,6 +806,11 @@ def main() -> int:
         type=int_in_range("--lessons", 1),
         default=1,
         help="searches per push; the lesson is their mean if it survives",
+    )
+    c.add_argument(
+        "--search-seed",
+        type=int_in_range("--search-seed", 0),
+        help="restart the search's noise from this seed at every push (common random numbers)",
     )
     c.add_argument("--out", required=True)
     g = search_parser(sub.add_parser("dagger"))

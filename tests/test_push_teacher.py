@@ -343,3 +343,19 @@ def test_steps_since_the_push_of_anchors_are_all_walk(tmp_path: Path) -> None:
     kind = np.zeros(4, np.int8)
     (tmp_path / "anchors.json").write_text(json.dumps({"pairs": 4}))  # an anchors summary: no search in it
     np.testing.assert_array_equal(pt.steps_since_push(str(tmp_path / "anchors.npz"), kind), -1.0)
+
+
+@pytest.mark.parametrize("search_seed", [7, None])
+def test_a_search_seed_gives_alike_states_alike_lessons(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, search_seed: int | None
+) -> None:
+    """Two pushes of the toy reach the same state: with ``--search-seed`` their lessons are the same, without it
+    each search draws its own noise and finds another."""
+    pt = teacher()
+    monkeypatch.setattr(pt, "sbx_actor", lambda path: (None, {}, StandStill()))
+    monkeypatch.setattr(pt, "make_env", lambda kw, impulse: Tilt())
+    out = tmp_path / "lessons.npz"
+    assert pt.collect(search_args(lessons=1, search_seed=search_seed, out=str(out))) == 0
+    data = np.load(out)
+    first, second = np.split(data["target"][data["kind"] == 2, 0], 2)
+    assert np.array_equal(first, second) == (search_seed is not None)
