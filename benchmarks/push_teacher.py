@@ -224,8 +224,8 @@ def averaged(
     lesson: tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.float64]],
 ) -> tuple[int, NDArray[np.float32], NDArray[np.float64], NDArray[np.float64], int]:
     """``--lessons M``: M − 1 more searches from the same state, and the mean of the lessons found if that mean
-    survives (else ``lesson``, the first). Two searches from one state find lessons that share only about a third
-    of their variance (docs/RESULTS.md, "Pushes"): a student taught one of them learns that search's noise too.
+    survives (else ``lesson``, the first). Two searches from one state find lessons whose entries correlate by
+    about 0.1 (docs/RESULTS.md, "Pushes"): a student taught one of them is taught that search's chance too.
     Returns the rollouts spent, the lesson's pairs and offsets, and the lessons averaged (1: none)."""
     o, t, mu = lesson
     found, spent = [mu], 0
@@ -658,10 +658,11 @@ def generalize(args: argparse.Namespace) -> int:
         return x, d["target"].astype(np.float32), d["kind"]
 
     train = [features(p) for p in args.data]
-    x, y, kind = (np.concatenate([t[i] for t in train]) for i in range(3))
     xh, yh, kh = features(args.heldout)
-    if xh.shape[1] != x.shape[1]:
-        raise ConfigError(f"{args.heldout}: observations of another width than the training data")
+    for path, width in zip([*args.data, args.heldout], [t[0].shape[1] for t in train] + [xh.shape[1]], strict=True):
+        if width != train[0][0].shape[1]:
+            raise ConfigError(f"{path}: observations of {width} entries, {args.data[0]} has {train[0][0].shape[1]}")
+    x, y, kind = (np.concatenate([t[i] for t in train]) for i in range(3))
     mu, sd = x.mean(0), x.std(0) + 1e-3
     x, xh = (x - mu) / sd, (xh - mu) / sd
     w = np.select([kind >= 2, kind == 0], [args.planned_weight, args.walk_weight], 1.0).astype(np.float32)
@@ -762,7 +763,7 @@ def distill(args: argparse.Namespace) -> int:
 
 
 def search_parser(c: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The flags of ``collect`` and ``dagger``: MODEL, the pushed episodes and the search."""
+    """The flags of ``collect``, ``dagger`` and ``agree``: MODEL, the pushed episodes and the search."""
     from biped.cli.common import bounded_float, int_in_range
 
     c.add_argument("model")
@@ -819,7 +820,7 @@ def main() -> int:
         "--blend",
         type=bounded_float("--blend", 0.0, 1.0, lo_open=False),
         nargs="+",
-        default=[0.5, 1.0],
+        default=[0.3, 1.0],
         help="the share of the plan's offset that the acting student takes in: one, or LOW HIGH",
     )
     g.add_argument("--out", required=True)

@@ -359,3 +359,20 @@ def test_a_search_seed_gives_alike_states_alike_lessons(
     data = np.load(out)
     first, second = np.split(data["target"][data["kind"] == 2, 0], 2)
     assert np.array_equal(first, second) == (search_seed is not None)
+
+
+def test_generalize_on_data_of_two_widths_is_one_line_and_exit_2(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pt = teacher()
+    lessons_file(tmp_path / "wide.npz", np.random.default_rng(0), 1)  # 4 entries
+    np.savez(
+        tmp_path / "narrow.npz", obs=np.zeros((3, 5), np.float32), target=np.zeros((3, 1)), kind=np.zeros(3, np.int8)
+    )
+    out = tmp_path / "g.json"
+    argv = [str(SCRIPT), "generalize", str(tmp_path / "wide.npz"), "--heldout", str(tmp_path / "narrow.npz")]
+    monkeypatch.setattr(sys, "argv", [*argv, "--out", str(out)])
+    assert pt.main() == 2
+    err = capsys.readouterr().err
+    assert "narrow.npz: observations of 5 entries" in err.strip().splitlines()[-1] and "Traceback" not in err
+    assert not out.exists()
