@@ -275,6 +275,12 @@ def prune(
     return mu, o, t, tries
 
 
+def search_summary(args: argparse.Namespace) -> dict[str, Any]:
+    """The head of a ``collect``, ``dagger`` or ``agree`` summary: MODEL, the pushed episodes and the search."""
+    head = {"model": args.model, "scenarios": args.scenarios, "seed": args.seed, "impulse_ns": args.impulse}
+    return {**head, "search": {k: getattr(args, k) for k in SEARCH_KEYS}}
+
+
 def walk_to_push(
     env: Any, actor: MeanActor, seed: int, anchor_every: int
 ) -> tuple[NDArray[np.float32], Any, NDArray[np.float32], NDArray[np.float64], bool]:
@@ -340,11 +346,7 @@ def collect(args: argparse.Namespace) -> int:
         print(json.dumps(row), flush=True)
         log.append(row)
     summary = {
-        "model": args.model,
-        "scenarios": args.scenarios,
-        "seed": args.seed,
-        "impulse_ns": args.impulse,
-        "search": {k: getattr(args, k) for k in SEARCH_KEYS},
+        **search_summary(args),
         "lessons": args.lessons,
         "search_seed": args.search_seed,
         "judged_steps": args.judged_steps,
@@ -437,11 +439,7 @@ def dagger(args: argparse.Namespace) -> int:
         log.append(row)
     replanned = [r for r in log if r["result"] == "replanned"]
     summary = {
-        "model": args.model,
-        "scenarios": args.scenarios,
-        "seed": args.seed,
-        "impulse_ns": args.impulse,
-        "search": {k: getattr(args, k) for k in SEARCH_KEYS},
+        **search_summary(args),
         "judged_steps": args.judged_steps,
         "replans": args.replans,
         "blend": args.blend,
@@ -598,11 +596,7 @@ def agree(args: argparse.Namespace) -> int:
         log.append(row)
     two = [r for r in log if r["result"] == "two lessons"]
     summary = {
-        "model": args.model,
-        "scenarios": args.scenarios,
-        "seed": args.seed,
-        "impulse_ns": args.impulse,
-        "search": {k: getattr(args, k) for k in SEARCH_KEYS},
+        **search_summary(args),
         "judged_steps": args.judged_steps,
         "two_lessons": len(two),
         "median_correlation": float(np.median([r["correlation"] for r in two])) if two else None,
