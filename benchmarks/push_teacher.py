@@ -102,7 +102,6 @@ class MeanActor:
 
         state = model.policy.actor_state
         self.params = state.params
-        self.n_actions = int(np.prod(model.action_space.shape))
         self._f = jax.jit(lambda p, o: state.apply_fn(p, o).mean())
 
     def __call__(self, obs: NDArray[np.float32]) -> NDArray[np.float64]:
@@ -267,10 +266,10 @@ def prune(
             cand = mu.copy()
             cand[seg] = 0.0
             without(cand)
-    for flat in np.argsort(np.abs(mu), axis=None):
-        if mu.flat[flat] != 0.0:
+    for entry in np.argsort(np.abs(mu), axis=None):
+        if mu.flat[entry] != 0.0:
             cand = mu.copy()
-            cand.flat[flat] = 0.0
+            cand.flat[entry] = 0.0
             without(cand)
     return mu, o, t, tries
 
@@ -278,7 +277,7 @@ def prune(
 def search_summary(args: argparse.Namespace) -> dict[str, Any]:
     """The head of a ``collect``, ``dagger`` or ``agree`` summary: MODEL, the pushed episodes and the search."""
     head = {"model": args.model, "scenarios": args.scenarios, "seed": args.seed, "impulse_ns": args.impulse}
-    return {**head, "search": {k: getattr(args, k) for k in SEARCH_KEYS}}
+    return {**head, "search": {k: getattr(args, k) for k in SEARCH_KEYS}, "judged_steps": args.judged_steps}
 
 
 def walk_to_push(
@@ -296,12 +295,11 @@ def walk_to_push(
             before_t.append(mean)
         obs, _, terminated, truncated, _ = env.step(np.clip(mean, -1, 1).astype(np.float32))
         done, steps = terminated or truncated, steps + 1
-    n = actor.n_actions
     return (
         obs,
         push,
         np.array(before_o, np.float32).reshape(-1, obs.size),
-        np.array(before_t).reshape(-1, n),
+        np.array(before_t).reshape(-1, env.n_actions),
         done,
     )
 
@@ -310,9 +308,7 @@ def collect(args: argparse.Namespace) -> int:
     _, kw, actor = sbx_actor(args.model)
     env = make_env(kw, (args.impulse[0], args.impulse[-1]))
     rng = np.random.default_rng(args.seed)
-    obs_rows: list[NDArray[np.float32]] = []
-    target_rows: list[NDArray[np.float64]] = []
-    kind_rows: list[NDArray[np.int8]] = []  # 0 the walk before the push, 1 MODEL's own recovery, 2 the planner's
+    pairs = Pairs()
     log = []
     t_start = time.time()
     for k in range(args.scenarios):
@@ -330,18 +326,14 @@ def collect(args: argparse.Namespace) -> int:
             more, o, t, off, row["lessons_averaged"] = averaged(env, obs, actor, args, rng, (o, t, off))
             spent += more
         row["rollouts"] = spent
-        obs_rows.append(before_o)
-        target_rows.append(before_t)
-        kind_rows.append(np.zeros(len(before_o), np.int8))
+        pairs.add(before_o, before_t, WALK)
         if o is None or t is None or off is None:
             row["result"] = "not found"
         else:
             own = not off.any()
             row["result"] = "policy survives" if own else "planned"
             row["offset_rms"] = round(float(np.sqrt((off**2).mean())), 3)
-            obs_rows.append(o)
-            target_rows.append(t)
-            kind_rows.append(np.full(len(o), 1 if own else 2, np.int8))
+            pairs.add(o, t, OWN if own else PLANNED)
         row["s"] = round(time.time() - t0, 1)
         print(json.dumps(row), flush=True)
         log.append(row)
@@ -349,7 +341,6 @@ def collect(args: argparse.Namespace) -> int:
         **search_summary(args),
         "lessons": args.lessons,
         "search_seed": args.search_seed,
-        "judged_steps": args.judged_steps,
         "policy_survives": sum(r["result"] == "policy survives" for r in log),
         "planned": sum(r["result"] == "planned" for r in log),
         "averaged": sum(r.get("lessons_averaged", 1) > 1 for r in log),
@@ -357,9 +348,7 @@ def collect(args: argparse.Namespace) -> int:
         "wall_s": round(time.time() - t_start, 1),
         "scenarios_log": log,
     }
-    save_pairs(
-        Path(args.out), np.concatenate(obs_rows), np.concatenate(target_rows), np.concatenate(kind_rows), summary
-    )
+    pairs.save(Path(args.out), summary)
     return 0
 
 
@@ -375,9 +364,7 @@ def dagger(args: argparse.Namespace) -> int:
     _, kw, actor = sbx_actor(args.model)
     env = make_env(kw, (args.impulse[0], args.impulse[-1]))
     rng = np.random.default_rng(args.seed)
-    obs_rows: list[NDArray[np.float32]] = []
-    target_rows: list[NDArray[np.float64]] = []
-    kind_rows: list[NDArray[np.int8]] = []
+    pairs = Pairs()
     log: list[dict[str, Any]] = []
     t_start = time.time()
     for k in range(args.scenarios):
@@ -386,9 +373,7 @@ def dagger(args: argparse.Namespace) -> int:
         if done:
             log.append({"seed": seed, "t_push": push.t0, "impulse": push.impulse, "result": "fell before the push"})
             continue
-        obs_rows.append(before_o)
-        target_rows.append(before_t)
-        kind_rows.append(np.zeros(len(before_o), np.int8))
+        pairs.add(before_o, before_t, WALK)
         t0 = time.time()
         row: dict[str, Any] = {"seed": seed, "t_push": round(push.t0, 3), "impulse": round(push.impulse, 3)}
         spent, o, t, plan = search(env, obs, actor, args, rng)
@@ -396,9 +381,7 @@ def dagger(args: argparse.Namespace) -> int:
             row["result"] = "not found"
         elif not plan.any():
             row["result"] = "policy survives"
-            obs_rows.append(o)
-            target_rows.append(t)
-            kind_rows.append(np.ones(len(o), np.int8))
+            pairs.add(o, t, OWN)
         else:
             pairs_o, pairs_t, outcome, replans, after = [], [], "", 0, 0
             blend = float(rng.uniform(args.blend[0], args.blend[-1]))
@@ -431,16 +414,13 @@ def dagger(args: argparse.Namespace) -> int:
                 after += 1
                 outcome = "fell" if terminated else "stood" if truncated else ""
             row.update(result="replanned", replans=replans, pairs=len(pairs_o), stood=outcome != "fell")
-            obs_rows.append(np.array(pairs_o, np.float32))
-            target_rows.append(np.array(pairs_t))
-            kind_rows.append(np.full(len(pairs_o), 3, np.int8))
+            pairs.add(np.array(pairs_o, np.float32), np.array(pairs_t), REPLANNED)
         row.update(rollouts=spent, s=round(time.time() - t0, 1))
         print(json.dumps(row), flush=True)
         log.append(row)
     replanned = [r for r in log if r["result"] == "replanned"]
     summary = {
         **search_summary(args),
-        "judged_steps": args.judged_steps,
         "replans": args.replans,
         "blend": args.blend,
         "policy_survives": sum(r["result"] == "policy survives" for r in log),
@@ -451,19 +431,40 @@ def dagger(args: argparse.Namespace) -> int:
         "wall_s": round(time.time() - t_start, 1),
         "scenarios_log": log,
     }
-    save_pairs(
-        Path(args.out), np.concatenate(obs_rows), np.concatenate(target_rows), np.concatenate(kind_rows), summary
-    )
+    pairs.save(Path(args.out), summary)
     return 0
 
 
-def save_pairs(
-    out: Path, obs: NDArray[np.float32], target: NDArray[np.float64], kind: NDArray[np.int8], summary: dict[str, Any]
-) -> None:
-    """The pairs to ``out`` (``.npz``) and ``summary`` beside it (``.json``, printed without its per-episode log)."""
+class Pairs:
+    """Observation and target pairs, each block of one ``KINDS`` code, kept in the order added (the layout that
+    ``steps_since_push`` reads: each push's walk, then its lesson)."""
+
+    def __init__(self) -> None:
+        self.obs: list[NDArray[np.float32]] = []
+        self.target: list[NDArray[np.float64]] = []
+        self.kind: list[NDArray[np.int8]] = []
+
+    def add(self, obs: NDArray[np.float32], target: NDArray[np.float64], kind: int) -> None:
+        self.obs.append(obs)
+        self.target.append(target)
+        self.kind.append(np.full(len(obs), kind, np.int8))
+
+    def save(self, out: Path, summary: dict[str, Any]) -> None:
+        """The pairs to ``out`` (``.npz``) and ``summary`` beside it (``.json``)."""
+        out.parent.mkdir(parents=True, exist_ok=True)
+        obs, target, kind = np.concatenate(self.obs), np.concatenate(self.target), np.concatenate(self.kind)
+        np.savez_compressed(out, obs=obs, target=target, kind=kind)
+        write_summary(out.with_suffix(".json"), summary)
+
+
+def write_json(out: Path, obj: dict[str, Any]) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out, obs=obs, target=target, kind=kind)
-    out.with_suffix(".json").write_text(json.dumps(summary, indent=1))
+    out.write_text(json.dumps(obj, indent=1))
+
+
+def write_summary(out: Path, summary: dict[str, Any]) -> None:
+    """``summary`` to ``out``, and printed without its per-episode log."""
+    write_json(out, summary)
     print(json.dumps({k: v for k, v in summary.items() if not k.endswith("_log")}))
 
 
@@ -519,12 +520,16 @@ def anchors(args: argparse.Namespace) -> int:
         "wall_s": round(time.time() - t_start, 1),
         "episodes_log": log,
     }
-    save_pairs(Path(args.out), obs_all, np.array(target_rows), np.zeros(len(obs_all), np.int8), summary)
+    pairs = Pairs()
+    pairs.add(obs_all, np.array(target_rows), WALK)
+    pairs.save(Path(args.out), summary)
     return 0
 
 
-#: The kinds of pair in the data, by their code in its ``kind`` array.
-KINDS = {0: "walk", 1: "own_recovery", 2: "planned", 3: "replanned"}
+#: The kinds of pair in the data, by their code in its ``kind`` array: MODEL's walk (before the push, and
+#: anchors), its own recovery, the planner's lesson, the replanning teacher's labels.
+WALK, OWN, PLANNED, REPLANNED = 0, 1, 2, 3
+KINDS = {WALK: "walk", OWN: "own_recovery", PLANNED: "planned", REPLANNED: "replanned"}
 
 
 def load_data(paths: list[str], model_path: str) -> tuple[list[Any], Any, MeanActor]:
@@ -543,6 +548,17 @@ def load_data(paths: list[str], model_path: str) -> tuple[list[Any], Any, MeanAc
     return data, model, actor
 
 
+def pair_weights(kind: NDArray[np.int8], args: argparse.Namespace) -> NDArray[np.float32]:
+    """Each pair's weight in a fit: ``--planned-weight`` for the planner's (planned or replanned), ``--walk-weight``
+    for MODEL's walk, 1 for its own recoveries."""
+    return np.select([kind >= PLANNED, kind == WALK], [args.planned_weight, args.walk_weight], 1.0).astype(np.float32)
+
+
+def weighted_mse(pred: Any, target: Any, weight: Any) -> Any:
+    """The mean squared error per action entry, each pair weighted (NumPy or JAX arrays)."""
+    return (weight[:, None] * (pred - target) ** 2).sum() / (weight.sum() * target.shape[1])
+
+
 def fit(args: argparse.Namespace) -> int:
     """How well MODEL's mean action meets the targets of each data file, kind by kind (mean squared error in
     action units): on a student's own lessons, how much of them it took in; on lessons it was not taught, how much
@@ -557,9 +573,7 @@ def fit(args: argparse.Namespace) -> int:
                 rows.append({"data": path, "kind": name, "pairs": int(m.sum()), "mse": round(mse, 5)})
                 print(json.dumps(rows[-1]))
     if args.out:
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps({"model": args.model, "fit": rows}, indent=1))
+        write_json(Path(args.out), {"model": args.model, "fit": rows})
     return 0
 
 
@@ -597,7 +611,6 @@ def agree(args: argparse.Namespace) -> int:
     two = [r for r in log if r["result"] == "two lessons"]
     summary = {
         **search_summary(args),
-        "judged_steps": args.judged_steps,
         "two_lessons": len(two),
         "median_correlation": float(np.median([r["correlation"] for r in two])) if two else None,
         "median_rms": float(np.median([r["rms"] for r in two])) if two else None,
@@ -606,10 +619,7 @@ def agree(args: argparse.Namespace) -> int:
         "wall_s": round(time.time() - t_start, 1),
         "scenarios_log": log,
     }
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(summary, indent=1))
-    print(json.dumps({k: v for k, v in summary.items() if k != "scenarios_log"}))
+    write_summary(Path(args.out), summary)
     return 0
 
 
@@ -659,7 +669,7 @@ def generalize(args: argparse.Namespace) -> int:
     x, y, kind = (np.concatenate([t[i] for t in train]) for i in range(3))
     mu, sd = x.mean(0), x.std(0) + 1e-3
     x, xh = (x - mu) / sd, (xh - mu) / sd
-    w = np.select([kind >= 2, kind == 0], [args.planned_weight, args.walk_weight], 1.0).astype(np.float32)
+    w = pair_weights(kind, args)
 
     class MLP(nn.Module):
         @nn.compact
@@ -674,7 +684,7 @@ def generalize(args: argparse.Namespace) -> int:
     opt_state = opt.init(params)
 
     def loss_fn(p: Any, xb: Any, yb: Any, wb: Any) -> Any:
-        return (wb[:, None] * (net.apply(p, xb) - yb) ** 2).sum() / (wb.sum() * yb.shape[1])
+        return weighted_mse(net.apply(p, xb), yb, wb)
 
     @jax.jit
     def update(p: Any, s: Any, xb: Any, yb: Any, wb: Any) -> tuple[Any, Any]:
@@ -695,10 +705,8 @@ def generalize(args: argparse.Namespace) -> int:
             if (m := ks == code).any():
                 rows.append({"set": name, "kind": kname, "pairs": int(m.sum()), "mse": round(float(err[m].mean()), 5)})
                 print(json.dumps(rows[-1]))
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     config = {k: getattr(args, k) for k in ("data", "heldout", "time_since_push", "hidden", "epochs", "lr", "seed")}
-    out.write_text(json.dumps({**config, "fit": rows}, indent=1))
+    write_json(Path(args.out), {**config, "fit": rows})
     return 0
 
 
@@ -713,13 +721,12 @@ def distill(args: argparse.Namespace) -> int:
     obs = np.concatenate([d["obs"] for d in data]).astype(np.float32)
     target = np.concatenate([d["target"] for d in data]).astype(np.float32)
     kind = np.concatenate([d["kind"] for d in data])
-    weight = np.select([kind >= 2, kind == 0], [args.planned_weight, args.walk_weight], 1.0).astype(np.float32)
+    weight = pair_weights(kind, args)
     state = model.policy.actor_state
     apply = state.apply_fn
 
     def loss_fn(params: Any, o: Any, t: Any, w: Any) -> Any:
-        err = apply(params, o).mean() - t
-        return (w[:, None] * err**2).sum() / (w.sum() * t.shape[1])
+        return weighted_mse(apply(params, o).mean(), t, w)
 
     opt = optax.adam(args.lr)
     params = state.params

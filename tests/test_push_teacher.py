@@ -176,8 +176,6 @@ class Tilt:
 
 
 class StandStill:
-    n_actions = 1
-
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return np.zeros((np.atleast_2d(obs).shape[0], 1))
 
@@ -376,3 +374,13 @@ def test_generalize_on_data_of_two_widths_is_one_line_and_exit_2(
     err = capsys.readouterr().err
     assert "narrow.npz: observations of 5 entries" in err.strip().splitlines()[-1] and "Traceback" not in err
     assert not out.exists()
+
+
+def test_pairs_are_weighted_by_kind_in_one_rule_for_distill_and_generalize() -> None:
+    pt = teacher()
+    kind = np.array([pt.WALK, pt.OWN, pt.PLANNED, pt.REPLANNED], np.int8)
+    w = pt.pair_weights(kind, argparse.Namespace(planned_weight=5.0, walk_weight=2.0))
+    np.testing.assert_array_equal(w, [2.0, 1.0, 5.0, 5.0])
+    target = np.zeros((4, 2))
+    pred = np.array([[1.0, 1.0], [0.0, 0.0], [0.0, 2.0], [0.0, 0.0]])  # squared errors per pair: 2, 0, 4, 0
+    assert pt.weighted_mse(pred, target, w) == pytest.approx((2 * 2 + 5 * 4) / (13 * 2))
