@@ -166,8 +166,19 @@ class RandomizationConfig(StrictModel):
         return self
 
 
+class RecoveryConfig(StrictModel):
+    """Push-recovery training (``biped/BipedPushRecovery-v0``, :mod:`biped.envs.push_recovery`): each walk's state
+    just before its push is kept, and the push is tried ``trials`` times from it, each with a new impulse and sign
+    from ``randomization.push``; a trial ends ``after_s`` s after its push starts (truncated, so that its value is
+    bootstrapped) or at a fall."""
+
+    trials: Annotated[int, Field(ge=1, le=100)] = 4
+    after_s: Annotated[float, Field(gt=0.0, le=10.0)] = 2.5
+
+
 class WalkTaskConfig(StrictModel):
-    """The walking task (``biped/BipedCommandWalk-v0``)."""
+    """The walking task (``biped/BipedCommandWalk-v0``; with ``recovery``, its push-recovery training
+    ``biped/BipedPushRecovery-v0``)."""
 
     command: CommandConfig = CommandConfig()
     fast_gait: FastGaitConfig = FastGaitConfig()
@@ -176,6 +187,7 @@ class WalkTaskConfig(StrictModel):
     reward: WalkRewardConfig = WalkRewardConfig()
     randomization: RandomizationConfig = RandomizationConfig()
     reset_noise: Annotated[float, Field(ge=0.0, le=0.2)] = 0.02  # rad, joint angles at reset, U(-x, x)
+    recovery: RecoveryConfig | None = None  # None: the walking task itself
 
     @field_validator("observation")
     @classmethod
@@ -200,6 +212,10 @@ class WalkTaskConfig(StrictModel):
             raise ValueError(
                 f"command.high ({self.command.high} m/s) must be <= fast_gait.speed ({self.fast_gait.speed} m/s)"
             )
+        if self.recovery is not None and self.randomization.push.per_episode != 1:
+            raise ValueError(
+                f"recovery needs randomization.push.per_episode = 1 (got {self.randomization.push.per_episode})"
+            )
         return self
 
     def observation_size(self) -> int:
@@ -220,9 +236,10 @@ NO_RANDOMIZATION = RandomizationConfig(
 def evaluation_task(
     task: WalkTaskConfig, speed: float | None = None, push: float | None = None, randomize: bool = False
 ) -> WalkTaskConfig:
-    """The task a policy is evaluated in: the nominal robot (``randomize``: the training randomization of masses,
-    motors, latency and sensor noise), no random pushes but, with ``push``, one push of that impulse (N·s) at a
-    random time of the walking phase, and, with ``speed``, that one command (m/s)."""
+    """The task a policy is evaluated in: the walking task itself (no push-recovery trials), on the nominal robot
+    (``randomize``: the training randomization of masses, motors, latency and sensor noise), no random pushes but,
+    with ``push``, one push of that impulse (N·s) at a random time of the walking phase, and, with ``speed``, that
+    one command (m/s)."""
     data = task.model_dump()
     r = task.randomization if randomize else NO_RANDOMIZATION
     r = r.model_copy(update={"push": PushConfig(per_episode=0)})
@@ -231,6 +248,7 @@ def evaluation_task(
             update={"push": PushConfig(per_episode=1, impulse=RangeModel(low=push, high=push), duration=0.1)}
         )
     data["randomization"] = r.model_dump()
+    data["recovery"] = None
     if speed is not None:
         data["command"] = {"low": speed, "high": speed, "levels": 1}
     return validate(WalkTaskConfig, data, "evaluation task")
