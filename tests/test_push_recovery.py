@@ -149,6 +149,12 @@ def test_recovery_training_runs_and_its_policy_is_evaluated_on_the_walking_task(
     assert code == 0, err
     ep = json.loads((ev / "metrics.json").read_text())["per_episode"][0]
     assert ep["pushes"] == [] and (ep["fell"] or ep["length_steps"] == round(DURATION / 0.02))  # one whole walk
+    code, _, err = run_cli([*argv, "--duration", "5"], capsys)  # episodes of another length than training's
+    assert code == 0, err
+    ep = json.loads((ev / "metrics.json").read_text())["per_episode"][0]
+    assert ep["fell"] or ep["length_steps"] == round(5 / 0.02)
+    code, _, err = run_cli([*argv, "--duration", "3"], capsys)
+    assert_one_line_error(code, err, "--duration must be in [4.5, 120.0]")
 
 
 def test_the_recovery_config_is_the_push_fine_tuning_plus_trials() -> None:

@@ -69,6 +69,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="walking-task policies: one push of IMPULSE N·s on the waist (0.1 s, random time mid-walk, ± x)",
     )
     p.add_argument(
+        "--duration",
+        type=bounded_float("--duration", 4.5, 120.0, lo_open=False),
+        default=None,
+        metavar="S",
+        help="episode length, s (default: the policy's training episodes; 4.5 to 120, a planned walk needs 4.5)",
+    )
+    p.add_argument(
         "--randomize",
         action="store_true",
         help="walking-task policies: keep the training randomization of masses, motors, latency and sensor noise",
@@ -118,7 +125,9 @@ def _eval(args: argparse.Namespace) -> int:
         raise ConfigError(f"--seed must be >= 0 (got {args.seed})")
     model_path = best_model_in(src) if src.is_dir() else src
     robot = policy_robot(args)
-    overrides = {}
+    overrides: dict[str, object] = {}
+    if args.duration is not None:
+        overrides["episode_duration"] = args.duration
     if args.terrain is not None:
         from biped.terrain import parse_terrain
 

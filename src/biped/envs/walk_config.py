@@ -97,7 +97,7 @@ class ActionConfig(StrictModel):
 
 class WalkRewardConfig(StrictModel):
     """Weights of the walking reward (``biped.envs.walk_rewards``), per second: speed tracking and alive, eq. (4)'s
-    penalties with smaller weights, an action-rate penalty and a clock-pace penalty."""
+    penalties with smaller weights, an action-rate penalty, a clock-pace penalty and a power penalty."""
 
     tracking: NonNeg = 1.0  # × exp(-(v - v_target)² / sigma²)
     tracking_sigma: Pos = 0.15  # m/s
@@ -112,6 +112,7 @@ class WalkRewardConfig(StrictModel):
     control: NonNeg = 0.02  # b9, per unit² of action
     action_rate: NonNeg = 0.02  # per unit² of action change between control steps
     pace: NonNeg = 0.0  # per unit² of the reference clock's pace away from 1 (action.timing)
+    power: NonNeg = 0.0  # per W of the servos' mechanical power, Σ|τ·q̇|
 
 
 class NoiseConfig(StrictModel):

@@ -15,6 +15,9 @@ and the critic's targets stay of order one to ten whatever the control rate.
 - ``reward_pace`` = ``−w_pace · (r − 1)²``, ``r`` the reference clock's pace this step (1 unless ``action.timing``
   lets the policy pace it): it holds the gait's period, so that at a tracked speed the stride stays the reference's. The
   control penalty already weighs the timing action like a joint's; this term prices the pace on its own scale.
+- ``reward_power`` = ``−w_power · Σ|τ·q̇|``, the servos' mechanical power (W, every joint, no regeneration: the
+  cost of transport's integrand) at the end of the control step: it prices effort itself, where the control
+  penalty prices only the distance from the reference gait.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ WALK_TERM_KEYS: tuple[str, ...] = (
     "reward_control",
     "reward_action_rate",
     "reward_pace",
+    "reward_power",
 )
 
 
@@ -69,8 +73,9 @@ def walk_terms(
     dt: float,
     healthy: bool,
     clock_rate: float = 1.0,
+    power_w: float = 0.0,
 ) -> dict[str, float]:
-    """Every term, keyed by :data:`WALK_TERM_KEYS`."""
+    """Every term, keyed by :data:`WALK_TERM_KEYS` (``power_w``: the servos' mechanical power Σ|τ·q̇|, W)."""
     da = action - prev_action
     rates = {
         "reward_tracking": cfg.tracking * math.exp(-(((v - v_target) / cfg.tracking_sigma) ** 2)),
@@ -82,6 +87,7 @@ def walk_terms(
         "reward_control": rewards.control_penalty(w4, action),
         "reward_action_rate": -cfg.action_rate * float(np.dot(da, da)),
         "reward_pace": -cfg.pace * (clock_rate - 1.0) ** 2,
+        "reward_power": -cfg.power * power_w,
     }
     return {k: v * dt for k, v in rates.items()}
 
