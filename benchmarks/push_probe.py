@@ -4,7 +4,8 @@
     .venv/bin/python benchmarks/push_probe.py falls [--out docs/data/push_probe_falls.json]
     .venv/bin/python benchmarks/push_probe.py feedback [--gains 0,0.5,1,1.5,2.5] [--out ...feedback.json]
     .venv/bin/python benchmarks/push_probe.py oracle-train --out runs/push_oracle_s0 [--seed 0]
-    .venv/bin/python benchmarks/push_probe.py oracle-eval runs/push_oracle_s0 [--episodes 20]
+    .venv/bin/python benchmarks/push_probe.py oracle-eval runs/push_oracle_s0 [--episodes 20] [--duration 20]
+    .venv/bin/python benchmarks/push_probe.py oracle-recover --out runs/oracle_recover [--set KEY=VALUE ...]
     .venv/bin/python benchmarks/push_probe.py checkpoints RUN [--every 500000] [--episodes 20] --out FILE.json
 
 All but ``checkpoints`` on the walking task's evaluation conditions (``configs/walk.yaml``, nominal robot, friction
@@ -26,6 +27,10 @@ backward and forward.
   the true CoM velocity (x, z; m/s, x 2) appended to the actor's observation, which the walking task otherwise
   refuses (a world quantity a robot cannot measure); then its best model under 2-N·s pushes as ``biped eval
   --push 2`` runs them. The patch lives in this script only.
+- ``oracle-recover``: is it what the actor senses, once pushes are what it trains on? ``configs/walk_recover.yaml``
+  (the push-recovery task, from ``models/walk.zip``) with the same patch; the shipped policy's first layers (actor
+  and critic) get zero weights for the two new inputs, so that training starts from its exact behaviour. Then
+  ``oracle-eval`` of its best model, on 20-s episodes (``--duration``) as every shipped policy is measured.
 - ``checkpoints``: do more samples help? A run's saved checkpoints (every ``--every`` steps, and its best model)
   under the same 2-N·s pushes as ``biped eval --push 2`` (``--episodes`` each, the same seeds for every model), and
   on the nominal walk at 0.23 m/s (its speed, stride and cost of transport): push survival against training steps.
@@ -212,6 +217,24 @@ def _patch_oracle_observation() -> None:
     cls.__init__, cls._observation = init_wider, observe_oracle  # type: ignore[method-assign]
 
 
+def _copy_weights_padded(model: Any, source: Any) -> None:
+    """``biped.rl.algos.copy_weights`` for a model with more observation entries than ``source`` (SBX PPO): the
+    first dense layer of actor and critic gets zero weights for the extra, last entries, so that the model acts and
+    values exactly as ``source`` does until it learns to use them."""
+    import jax.numpy as jnp
+    from flax.core import unfreeze
+    from sbx import PPO
+
+    src = PPO.load(source, device="cpu")
+    for state in ("actor_state", "vf_state"):
+        ours, theirs = getattr(model.policy, state), getattr(src.policy, state)
+        params = unfreeze(theirs.params)
+        kernel = params["params"]["Dense_0"]["kernel"]
+        extra = ours.params["params"]["Dense_0"]["kernel"].shape[0] - kernel.shape[0]
+        params["params"]["Dense_0"]["kernel"] = jnp.concatenate([kernel, jnp.zeros((extra, kernel.shape[1]))])
+        setattr(model.policy, state, ours.replace(params=params))
+
+
 def checkpoints(args: argparse.Namespace) -> dict[str, Any]:
     from biped.gait.params import load_gait
     from biped.rl.callbacks import checkpoint_paths, list_checkpoints
@@ -267,6 +290,13 @@ def main() -> int:
     e = sub.add_parser("oracle-eval")
     e.add_argument("run")
     e.add_argument("--episodes", default="20")
+    e.add_argument("--duration", default=None, help="episode length, s (default: the run's training episodes)")
+    e.add_argument("--seed", default=None, help="seed of the first episode (default: biped eval's)")
+    r = sub.add_parser("oracle-recover")
+    r.add_argument("--out", required=True)
+    r.add_argument("--seed", default="0")
+    r.add_argument("--episodes", default="20")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as biped train --set")
     c = sub.add_parser("checkpoints")
     c.add_argument("run")
     c.add_argument("--every", type=int_in_range("--every", 1), default=500_000)
@@ -279,20 +309,32 @@ def main() -> int:
     c.add_argument("--out", type=Path, required=True)
     args = p.parse_args()
 
-    if args.probe in ("oracle-train", "oracle-eval"):
+    if args.probe in ("oracle-train", "oracle-eval", "oracle-recover"):
         _patch_oracle_observation()
+        import biped.rl.train as rl_train
         from biped.cli.main import main as biped
         from biped.gait.params import load_gait
         from biped.rl.train import best_model_in
 
         run = args.run if args.probe == "oracle-eval" else args.out
-        if args.probe == "oracle-train":
+        train = ["train", "--seed", args.seed, "--out", run, "--no-progress"]
+        if args.probe == "oracle-recover":
+            rl_train.copy_weights = _copy_weights_padded
+            train += ["--config", str(ROOT / "configs" / "walk_recover.yaml")]
+            train += [x for kv in args.set for x in ("--set", kv)]
+        else:
+            train += ["--config", str(CONFIG)]
+        if args.probe != "oracle-eval":
             try:
-                biped(["train", "--config", str(CONFIG), "--seed", args.seed, "--out", run, "--no-progress"])
+                biped(train)
             except SystemExit as done:
                 if done.code:
                     return int(done.code)
         speed = str(load_gait().speed)
+        duration = getattr(args, "duration", None) or ("20" if args.probe == "oracle-recover" else None)
+        more = (["--duration", duration] if duration else []) + (
+            ["--seed", args.seed] if args.probe == "oracle-eval" and args.seed else []
+        )
         biped(
             [
                 "eval",
@@ -304,10 +346,12 @@ def main() -> int:
                 "--episodes",
                 args.episodes,
                 "--no-video",
+                *more,
                 "--out",
                 str(Path(run) / "eval_push2"),
             ]
         )
+        return 0
     from biped.io import write_json
 
     t0 = time.time()
