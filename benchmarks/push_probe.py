@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/push_probe.py falls [--out docs/data/push_probe_falls.json]
     .venv/bin/python benchmarks/push_probe.py feedback [--gains 0,0.5,1,1.5,2.5] [--out ...feedback.json]
     .venv/bin/python benchmarks/push_probe.py oracle-train --out runs/push_oracle_s0 [--seed 0]
-    .venv/bin/python benchmarks/push_probe.py oracle-eval runs/push_oracle_s0 [--episodes 20] [--duration 20]
+    .venv/bin/python benchmarks/push_probe.py oracle-eval RUN_OR_ZIP [--episodes 20] [--duration 20] [--out DIR]
     .venv/bin/python benchmarks/push_probe.py oracle-recover --out runs/oracle_recover [--set KEY=VALUE ...]
     .venv/bin/python benchmarks/push_probe.py checkpoints RUN [--every 500000] [--episodes 20] --out FILE.json
 
@@ -292,6 +292,7 @@ def main() -> int:
     e.add_argument("--episodes", default="20")
     e.add_argument("--duration", default=None, help="episode length, s (default: the run's training episodes)")
     e.add_argument("--seed", default=None, help="seed of the first episode (default: biped eval's)")
+    e.add_argument("--out", default=None, help="metrics folder (default: RUN/eval_push2; needed for a model zip)")
     r = sub.add_parser("oracle-recover")
     r.add_argument("--out", required=True)
     r.add_argument("--seed", default="0")
@@ -338,7 +339,7 @@ def main() -> int:
         biped(
             [
                 "eval",
-                str(best_model_in(run)),
+                run if run.endswith(".zip") else str(best_model_in(run)),
                 "--speed",
                 speed,
                 "--push",
@@ -348,7 +349,7 @@ def main() -> int:
                 "--no-video",
                 *more,
                 "--out",
-                str(Path(run) / "eval_push2"),
+                (args.out if args.probe == "oracle-eval" else None) or str(Path(run) / "eval_push2"),
             ]
         )
         return 0
