@@ -12,7 +12,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import biped  # noqa: F401  (registers the environments)
-from biped.envs import ENV_ID, ENV_IDS, WALK_ENV_ID
+from biped.envs import ENV_ID, ENV_IDS, RECOVERY_ENV_ID, WALK_ENV_ID
 from biped.envs.biped_walk import ACTION_MODES, OBS_SIZE, BipedWalkEnv, obs_slices, position_targets
 from biped.envs.randomization import FrictionRange, parse_friction
 from biped.envs.rewards import TERM_KEYS
@@ -45,7 +45,10 @@ def test_passes_gymnasium_and_sb3_checkers(mount: str, mode: str) -> None:
         sb3_check_env(env, warn=True)
 
 
-@pytest.mark.parametrize("env_id", [e for e in gym.registry if e.startswith("biped/") and e != WALK_ENV_ID])
+# the paper's keywords; the walking task and its push-recovery training have their own tests
+@pytest.mark.parametrize(
+    "env_id", [e for e in gym.registry if e.startswith("biped/") and e not in (WALK_ENV_ID, RECOVERY_ENV_ID)]
+)
 @pytest.mark.parametrize("mount", MOUNTS)
 @pytest.mark.parametrize("mode", ACTION_MODES)
 def test_every_registered_env_makes_steps_and_stays_finite(env_id: str, mount: str, mode: str) -> None:

@@ -5,6 +5,7 @@ evaluated on the walking task itself."""
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -96,6 +97,20 @@ def test_a_walk_that_falls_before_its_push_starts_afresh() -> None:
     assert terminated and env.base.sim.time < t0
     _, info = env.reset()
     assert info["recovery"]["trial"] == 1 and env.base.sim.time == 0.0
+
+
+def test_passes_gymnasium_and_sb3_checkers() -> None:
+    from gymnasium.utils.env_checker import check_env as gym_check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = recovery_env((1.0, 2.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", category=UserWarning)  # any checker complaint fails the test
+        warnings.filterwarnings("ignore", message=".*render_mode.*")
+        warnings.filterwarnings("ignore", message=".*different from the unwrapped version.*")  # it is a wrapper
+        warnings.filterwarnings("ignore", message=".*Box observation space (minimum|maximum) value is.*infinity.*")
+        gym_check_env(env, skip_render_check=True)
+        sb3_check_env(env, warn=True)
 
 
 def test_the_recovery_block_selects_the_env_and_evaluation_drops_it() -> None:
