@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
+from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import pytest
@@ -11,6 +14,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from biped.robot.config import RobotConfig, load_robot
 from biped.sim.simulator import Simulator
+
+#: The on-demand scripts (benchmarks/), which some tests import as modules.
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 #: Modules that keep pace with the wall clock, by what they start: a rosmaster and ROS nodes at a real-time factor,
 #: or a local Ray with a trial per core. ``make test`` runs the tests on two pytest-xdist workers, one module per
@@ -38,3 +44,12 @@ def mj(env: Any) -> Simulator:
     sim = env.unwrapped.sim
     assert isinstance(sim, Simulator), f"a MuJoCo env was expected (engine {sim.engine})"
     return sim
+
+
+def load_benchmark(name: str) -> ModuleType:
+    """The script ``benchmarks/NAME.py``, imported as a module (a fresh one per call)."""
+    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

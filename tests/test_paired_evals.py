@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -10,15 +9,13 @@ from types import ModuleType
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "paired_evals.py"
+from conftest import BENCHMARKS, load_benchmark
+
+SCRIPT = BENCHMARKS / "paired_evals.py"
 
 
 def paired() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("paired_evals", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("paired_evals")
 
 
 def metrics(path: Path, falls: dict[int, bool]) -> str:

@@ -3,24 +3,17 @@ extra inputs acts and values exactly as the shipped policy, whatever those input
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
 from types import ModuleType
 
 import gymnasium as gym
 import numpy as np
 
 from biped.paths import MODELS_DIR
-
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "push_probe.py"
+from conftest import load_benchmark
 
 
 def probe() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("push_probe", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("push_probe")
 
 
 class Wider(gym.Env[np.ndarray, np.ndarray]):

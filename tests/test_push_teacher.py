@@ -7,7 +7,6 @@ acting student reaches, and bad input is one line and exit 2."""
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -17,17 +16,14 @@ import numpy as np
 import pytest
 
 from biped.paths import MODELS_DIR
+from conftest import BENCHMARKS, load_benchmark
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "push_teacher.py"
+SCRIPT = BENCHMARKS / "push_teacher.py"
 WALK = str(MODELS_DIR / "walk.zip")
 
 
 def teacher() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("push_teacher", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("push_teacher")
 
 
 def test_anchors_hold_the_policys_own_actions_and_distilling_on_them_changes_nothing(
