@@ -25,7 +25,7 @@ from biped.envs.perturbations import (
     draw_pushes,
 )
 from biped.envs.randomization import PAPER_FRICTION, FrictionRange
-from biped.envs.walk_config import WalkTaskConfig
+from biped.envs.walk_config import WalkTaskConfig, as_task
 from biped.envs.walk_rewards import WALK_TERM_KEYS, eq4_weights, walk_terms, walk_total
 from biped.errors import ConfigError
 from biped.gait.library import SampledGait, gait_params_for_speed, sampled_gait
@@ -120,9 +120,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         terrain: str | Terrain | None = None,
         engine: str = "mujoco",
     ) -> None:
-        self.task = (
-            WalkTaskConfig() if task is None else task if isinstance(task, WalkTaskConfig) else WalkTaskConfig(**task)
-        )
+        self.task = as_task(task)
         w = self.task.reward
         super().__init__(
             robot=robot,

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from biped.envs.command_walk import BipedCommandWalkEnv
 from biped.envs.perturbations import Push
-from biped.envs.walk_config import WalkTaskConfig
+from biped.envs.walk_config import WalkTaskConfig, as_task
 from biped.errors import ConfigError
 
 
@@ -38,9 +38,7 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
     metadata = BipedCommandWalkEnv.metadata  # read from the class by gym.make
 
     def __init__(self, task: WalkTaskConfig | dict[str, Any] | None = None, **kwargs: Any) -> None:
-        task = (
-            WalkTaskConfig() if task is None else task if isinstance(task, WalkTaskConfig) else WalkTaskConfig(**task)
-        )
+        task = as_task(task)
         if task.recovery is None:
             raise ConfigError("biped/BipedPushRecovery-v0 needs a task.recovery block (trials, after_s)")
         env = BipedCommandWalkEnv(task=task, **kwargs)

@@ -6,7 +6,7 @@ Defaults are the shipped task (``docs/rl.md`` explains each choice); every range
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
@@ -222,6 +222,11 @@ class WalkTaskConfig(StrictModel):
     def observation_size(self) -> int:
         sizes = {**ACTOR_OBSERVATIONS, "prev_action": self.action.size}
         return sum(sizes[n] for n in self.observation)
+
+
+def as_task(task: WalkTaskConfig | dict[str, Any] | None) -> WalkTaskConfig:
+    """An env's ``task`` keyword as a :class:`WalkTaskConfig` (None: the defaults; a dict: validated)."""
+    return WalkTaskConfig() if task is None else task if isinstance(task, WalkTaskConfig) else WalkTaskConfig(**task)
 
 
 #: Randomization off: the nominal robot, exact sensors, no latency, no pushes.
