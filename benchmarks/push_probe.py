@@ -7,6 +7,7 @@
     .venv/bin/python benchmarks/push_probe.py oracle-eval RUN_OR_ZIP [--episodes 20] [--duration 20] [--out DIR]
     .venv/bin/python benchmarks/push_probe.py oracle-recover --out runs/oracle_recover [--set KEY=VALUE ...]
     .venv/bin/python benchmarks/push_probe.py checkpoints RUN [--every 500000] [--episodes 20] --out FILE.json
+    .venv/bin/python benchmarks/push_probe.py as-walk MODEL.zip --out MODEL.zip [--duration 20]
 
 All but ``checkpoints`` on the walking task's evaluation conditions (``configs/walk.yaml``, nominal robot, friction
 0.75, the command 0.23 m/s), with 16 pushes of 2 N·s: 8 start times spread over one gait cycle from 4 s, each
@@ -34,6 +35,8 @@ backward and forward.
 - ``checkpoints``: do more samples help? A run's saved checkpoints (every ``--every`` steps, and its best model)
   under the same 2-N·s pushes as ``biped eval --push 2`` (``--episodes`` each, the same seeds for every model), and
   on the nominal walk at 0.23 m/s (its speed, stride and cost of transport): push survival against training steps.
+- ``as-walk``: a push-recovery policy as the walking task's (how one is shipped as ``models/walk.zip``): a copy of
+  the zip whose env is the walking task of 20-s walks without recovery trials; the weights are copied byte for byte.
 """
 
 from __future__ import annotations
@@ -267,8 +270,23 @@ def checkpoints(args: argparse.Namespace) -> dict[str, Any]:
     return {"run": str(run), "impulse_ns": IMPULSE, "command_mps": v0, "seed": seed, "models": rows}
 
 
+def as_walk(args: argparse.Namespace) -> int:
+    from biped.envs.push_recovery import walking_env_kwargs
+    from biped.errors import BipedError
+    from biped.rl.algos import read_model_info, retag_model_file
+
+    try:
+        env_kwargs = walking_env_kwargs(read_model_info(args.model).env_kwargs, args.duration)
+        retag_model_file(args.model, args.out, env_kwargs)
+    except BipedError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out}")
+    return 0
+
+
 def main() -> int:
-    from biped.cli.common import int_in_range
+    from biped.cli.common import bounded_float, int_in_range
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="probe", required=True)
@@ -308,7 +326,16 @@ def main() -> int:
         "--seed", type=int_in_range("--seed", 0), default=None, help="seed of the first episode (default: biped eval's)"
     )
     c.add_argument("--out", type=Path, required=True)
+    w = sub.add_parser("as-walk")
+    w.add_argument("model", type=Path)
+    w.add_argument(
+        "--duration", type=bounded_float("--duration", 4.5, 120.0, lo_open=False), default=20.0, help="episode, s"
+    )
+    w.add_argument("--out", type=Path, required=True)
     args = p.parse_args()
+
+    if args.probe == "as-walk":
+        return as_walk(args)
 
     if args.probe in ("oracle-train", "oracle-eval", "oracle-recover"):
         _patch_oracle_observation()

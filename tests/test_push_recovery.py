@@ -5,7 +5,9 @@ evaluated on the walking task itself."""
 from __future__ import annotations
 
 import json
+import sys
 import warnings
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -15,9 +17,12 @@ import yaml
 
 from biped.envs import RECOVERY_ENV_ID, WALK_ENV_ID, env_id_for, make_task_env
 from biped.envs.command_walk import BipedCommandWalkEnv
-from biped.envs.push_recovery import PushRecoveryEnv
+from biped.envs.push_recovery import PushRecoveryEnv, walking_env_kwargs
 from biped.envs.walk_config import NO_RANDOMIZATION, WalkTaskConfig, evaluation_task
 from biped.errors import ConfigError
+from biped.paths import MODELS_DIR
+from biped.rl.algos import load_policy, read_model_info, retag_model_file
+from conftest import load_benchmark
 from test_cli_rl import assert_one_line_error, run_cli
 from test_walk_task import nominal_task, walk_config
 
@@ -145,7 +150,7 @@ def test_bad_recovery_config_is_one_line_and_exit_2(
 
 
 def test_recovery_training_runs_and_its_policy_is_evaluated_on_the_walking_task(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     path = walk_config(tmp_path, recovery={"trials": 2, "after_s": 0.5})
     data = yaml.safe_load(path.read_text())
@@ -170,6 +175,31 @@ def test_recovery_training_runs_and_its_policy_is_evaluated_on_the_walking_task(
     assert ep["fell"] or ep["length_steps"] == round(5 / 0.02)
     code, _, err = run_cli([*argv, "--duration", "3"], capsys)
     assert_one_line_error(code, err, "--duration must be in [4.5, 120.0]")
+    # shipped as the walking task's: 20-s walks, no recovery block, the weights byte for byte
+    trained, shipped = run / "checkpoints" / "step_1024.zip", tmp_path / "walk.zip"
+    monkeypatch.setattr(sys, "argv", ["push_probe.py", "as-walk", str(trained), "--out", str(shipped)])
+    assert load_benchmark("push_probe").main() == 0
+    info = read_model_info(shipped)
+    assert info.env_kwargs["episode_duration"] == 20.0 and info.env_kwargs["task"].recovery is None
+    assert env_id_for(info.env_kwargs) == WALK_ENV_ID
+    assert info.env_kwargs["task"].randomization == read_model_info(trained).env_kwargs["task"].randomization
+    with zipfile.ZipFile(trained) as a, zipfile.ZipFile(shipped) as b:
+        assert a.namelist() == b.namelist()
+        assert [n for n in a.namelist() if a.read(n) != b.read(n)] == ["data"]
+    (before, _), (after, _) = load_policy(trained), load_policy(shipped)
+    obs = np.random.default_rng(0).normal(size=(4, int(np.prod(before.observation_space.shape or ()))))
+    np.testing.assert_array_equal(after.predict(obs, deterministic=True)[0], before.predict(obs, deterministic=True)[0])
+    capsys.readouterr()
+    code, _, err = run_cli(["eval", str(shipped), "--episodes", "1", "--no-video", "--out", str(ev)], capsys)
+    assert code == 0, err
+    ep = json.loads((ev / "metrics.json").read_text())["per_episode"][0]
+    assert ep["fell"] or ep["length_steps"] == round(20.0 / 0.02)
+    # a policy of another task: one line, exit 2, nothing written
+    other = ["push_probe.py", "as-walk", str(MODELS_DIR / "ddpg_paper.zip"), "--out", str(tmp_path / "x.zip")]
+    monkeypatch.setattr(sys, "argv", other)
+    assert load_benchmark("push_probe").main() == 2
+    assert_one_line_error(2, capsys.readouterr().err, "no task")
+    assert not (tmp_path / "x.zip").exists()
 
 
 def test_the_recovery_config_is_the_push_fine_tuning_plus_trials() -> None:
@@ -185,3 +215,18 @@ def test_the_recovery_config_is_the_push_fine_tuning_plus_trials() -> None:
         c["env"].pop("episode_duration")
         c.pop("timesteps"), c.pop("time_limit_s")
     assert rec == push  # nothing else differs
+
+
+def test_retagging_changes_the_env_and_nothing_else(tmp_path: Path) -> None:
+    src, dst = MODELS_DIR / "walk.zip", tmp_path / "walk.zip"
+    kwargs = read_model_info(src).env_kwargs
+    trained = {**kwargs, "task": kwargs["task"].model_copy(update={"recovery": {"trials": 4, "after_s": 2.5}})}
+    walking = walking_env_kwargs(trained, 12.0)
+    assert walking["task"].recovery is None and walking["episode_duration"] == 12.0
+    assert walking["task"].model_dump() == kwargs["task"].model_dump()
+    retag_model_file(src, dst, walking)
+    assert read_model_info(dst).env_kwargs["episode_duration"] == 12.0
+    with zipfile.ZipFile(src) as a, zipfile.ZipFile(dst) as b:
+        assert [n for n in a.namelist() if a.read(n) != b.read(n)] == ["data"]
+        old, new = json.loads(a.read("data")), json.loads(b.read("data"))
+    assert {k for k in old if old[k] != new[k]} == {"biped_env_kwargs"}

@@ -89,3 +89,14 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
         push = None if self._push is None else (self._push.t0, self._push.impulse)
         info["recovery"] = {"trial": self._trial, "trials": self.recovery.trials, "push": push}
         return info
+
+
+def walking_env_kwargs(env_kwargs: dict[str, Any], episode_duration: float = 20.0) -> dict[str, Any]:
+    """The env keywords of a policy trained here as the walking task's own: no ``recovery`` block, walks of
+    ``episode_duration`` s (the walking task's 20 s by default). What a push-recovery policy is shipped with, so
+    that every tool that rebuilds its env from the zip (``biped eval``, the ROS node, the ONNX sidecar) runs the
+    walking task; the training randomization and reward stay as they were trained."""
+    if "task" not in env_kwargs:
+        raise ConfigError("not a walking-task policy: its env keywords have no task")
+    task = as_task(env_kwargs["task"]).model_copy(update={"recovery": None})
+    return {**env_kwargs, "task": task, "episode_duration": float(episode_duration)}

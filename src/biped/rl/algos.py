@@ -244,6 +244,26 @@ def save_model(model: BaseAlgorithm, path: str | Path) -> Path:
     return p
 
 
+def retag_model_file(src: str | Path, dst: str | Path, env_kwargs: dict[str, Any]) -> Path:
+    """Copy the policy zip ``src`` to ``dst`` with ``env_kwargs`` as the env it is for (what :func:`load_policy`
+    rebuilds); every other entry of the zip, the weights among them, is copied byte for byte. ``dst`` is written
+    whole or not at all."""
+    read_model_info(src)  # a clear error for a file that is not a policy zip
+    p = Path(dst)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_name(f".{p.stem}.tmp.zip")
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(tmp, "w") as zout:
+        for item in zin.infolist():
+            raw = zin.read(item)
+            if item.filename == "data":
+                data = json.loads(raw)
+                data[ENV_KWARGS_ATTR] = env_kwargs_to_json(env_kwargs)
+                raw = json.dumps(data, indent=4).encode()
+            zout.writestr(item, raw)
+    tmp.replace(p)
+    return p
+
+
 def env_kwargs_to_json(kwargs: dict[str, Any]) -> dict[str, Any]:
     """Env keywords as JSON (tuples as lists, the robot description as its dict)."""
     out: dict[str, Any] = {}
