@@ -41,7 +41,8 @@ def test_anchors_hold_the_policys_own_actions_and_distilling_on_them_changes_not
     assert summary["falls"] == 0 and summary["episodes_log"][0]["speed"] == 0.5
     assert (data["kind"] == 0).all() and data["target"].shape == (20, 7)
     _, _, actor = pt.sbx_actor(WALK)
-    np.testing.assert_allclose(actor(data["obs"]), data["target"], atol=1e-6)  # the policy's mean, unclipped
+    # the policy's mean, unclipped (float32: batched and one-by-one evaluation differ in the last bits)
+    np.testing.assert_allclose(actor(data["obs"]), data["target"], rtol=1e-5, atol=1e-6)
 
     capsys.readouterr()
     student = tmp_path / "student.zip"
