@@ -41,8 +41,9 @@ def test_anchors_hold_the_policys_own_actions_and_distilling_on_them_changes_not
     assert summary["falls"] == 0 and summary["episodes_log"][0]["speed"] == 0.5
     assert (data["kind"] == 0).all() and data["target"].shape == (20, 7)
     _, _, actor = pt.sbx_actor(WALK)
-    # the policy's mean, unclipped (float32: batched and one-by-one evaluation differ in the last bits)
-    np.testing.assert_allclose(actor(data["obs"]), data["target"], rtol=1e-5, atol=1e-6)
+    # the policy's mean, unclipped, one observation at a time as anchors computes it (a batch differs in float32's
+    # last bits)
+    np.testing.assert_allclose(np.concatenate([actor(o) for o in data["obs"]]), data["target"], atol=1e-6)
 
     capsys.readouterr()
     student = tmp_path / "student.zip"
