@@ -278,7 +278,7 @@ def as_walk(args: argparse.Namespace) -> int:
     try:
         env_kwargs = walking_env_kwargs(read_model_info(args.model).env_kwargs, args.duration)
         retag_model_file(args.model, args.out, env_kwargs)
-    except BipedError as err:
+    except (BipedError, OSError) as err:  # not a walking-task policy zip; an --out that cannot be written
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(f"wrote {args.out}")

@@ -194,12 +194,6 @@ def test_recovery_training_runs_and_its_policy_is_evaluated_on_the_walking_task(
     assert code == 0, err
     ep = json.loads((ev / "metrics.json").read_text())["per_episode"][0]
     assert ep["fell"] or ep["length_steps"] == round(20.0 / 0.02)
-    # a policy of another task: one line, exit 2, nothing written
-    other = ["push_probe.py", "as-walk", str(MODELS_DIR / "ddpg_paper.zip"), "--out", str(tmp_path / "x.zip")]
-    monkeypatch.setattr(sys, "argv", other)
-    assert load_benchmark("push_probe").main() == 2
-    assert_one_line_error(2, capsys.readouterr().err, "no task")
-    assert not (tmp_path / "x.zip").exists()
 
 
 def test_the_recovery_config_is_the_push_fine_tuning_plus_trials() -> None:
@@ -230,3 +224,27 @@ def test_retagging_changes_the_env_and_nothing_else(tmp_path: Path) -> None:
         assert [n for n in a.namelist() if a.read(n) != b.read(n)] == ["data"]
         old, new = json.loads(a.read("data")), json.loads(b.read("data"))
     assert {k for k in old if old[k] != new[k]} == {"biped_env_kwargs"}
+
+
+@pytest.mark.parametrize(
+    ("model", "out", "needle"),
+    [
+        ("ddpg_paper.zip", "x.zip", "no task"),  # a policy of another task
+        ("walk.zip", "a_file/x.zip", "a_file"),  # an --out that cannot be written: it names the path
+    ],
+)
+def test_as_walk_bad_input_is_one_line_and_exit_2(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    model: str,
+    out: str,
+    needle: str,
+) -> None:
+    (tmp_path / "a_file").write_text("kept")
+    monkeypatch.setattr(
+        sys, "argv", ["push_probe.py", "as-walk", str(MODELS_DIR / model), "--out", str(tmp_path / out)]
+    )
+    assert load_benchmark("push_probe").main() == 2
+    assert_one_line_error(2, capsys.readouterr().err, needle)
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["a_file"] and (tmp_path / "a_file").read_text() == "kept"
