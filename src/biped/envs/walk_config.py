@@ -31,6 +31,8 @@ ACTOR_OBSERVATIONS: dict[str, int] = {
 #: World-frame quantities a robot cannot measure: refused for the actor (named so that the error says why).
 WORLD_QUANTITIES = ("com_pos", "com_vel", "waist_pos", "waist_linvel", "friction", "distance")
 DEFAULT_OBSERVATION = tuple(ACTOR_OBSERVATIONS)
+#: The half of the gait cycle in which the controller mirrors the policy's view (:mod:`biped.control.mirror`).
+MirrorHalf = Literal["none", "left_swing", "right_swing"]
 
 
 class RangeModel(StrictModel):
@@ -83,11 +85,17 @@ class ActionConfig(StrictModel):
     #: (0.5: half to one and a half times the gait's pace), so that the policy can step sooner or later; 0: the
     #: gait's own timing and 6 actions.
     timing: Annotated[float, Field(ge=0.0, le=0.9)] = 0.0
+    #: Residual mode: in this half of the gait cycle (``left_swing``: phase [0, 0.5), ``right_swing``: [0.5, 1)) the
+    #: policy sees the robot's mirror image and its action is mirrored back (:mod:`biped.control.mirror`), so that
+    #: it only ever meets the other leg's swing; ``none``: no mirroring.
+    mirror: MirrorHalf = "none"
 
     @model_validator(mode="after")
     def _timing_needs_a_gait(self) -> ActionConfig:
         if self.mode == "pure" and self.timing > 0:
             raise ValueError("action.timing needs action.mode = residual (a pure policy has no gait clock to pace)")
+        if self.mode == "pure" and self.mirror != "none":
+            raise ValueError("action.mirror needs action.mode = residual (a pure policy has no gait to mirror)")
         return self
 
     @property
