@@ -62,11 +62,15 @@ def run_episode(env: BipedWalkEnv, policy: Any, seed: int, film: bool = False, f
     hook(env.sim, env.q_ref)  # the initial state is the first sample
     env.substep_hook = hook
     ret, length, done, saturated = 0.0, 0, False, 0
+    push_starts = [p.t0 for p in env.pusher.pushes] if isinstance(env, BipedCommandWalkEnv) else []
+    push_phases: list[float] = []  # the gait clock's phase at the start of the control step each push begins in
     try:
         while not done:
             action, _ = policy.predict(obs, deterministic=True)
             saturated += int((np.abs(action) > SATURATED_ACTION).sum())
+            t, phase = env.sim.time, info.get("phase")
             obs, reward, terminated, truncated, info = env.step(action)
+            push_phases += [float(phase) for t0 in push_starts if t <= t0 < env.sim.time and phase is not None]
             ret += float(reward)
             length += 1
             done = terminated or truncated
@@ -81,6 +85,7 @@ def run_episode(env: BipedWalkEnv, policy: Any, seed: int, film: bool = False, f
         metrics["command_mps"] = env.command
         metrics["walking_speed_mps"] = env.walking_speed()
         metrics["pushes"] = [list(p) for p in info["randomization"]["pushes"]]
+        metrics["push_phases"] = push_phases
     else:
         metrics = gait_metrics(traj, env.robot, fall_time=fall_time)
     metrics["saturated_action_share"] = saturated / max(1, length * N_JOINTS)
@@ -132,7 +137,11 @@ def summarize(episodes: list[Episode], control_dt: float) -> dict[str, Any]:
                 "friction": e.friction,
                 "distance_m": e.metrics["distance_m"],
                 "mean_speed_mps": e.metrics["mean_speed_mps"],
-                **{k: e.metrics[k] for k in ("command_mps", "walking_speed_mps", "pushes") if k in e.metrics},
+                **{
+                    k: e.metrics[k]
+                    for k in ("command_mps", "walking_speed_mps", "pushes", "push_phases")
+                    if k in e.metrics
+                },
             }
             for e in episodes
         ],
