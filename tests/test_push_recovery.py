@@ -30,11 +30,13 @@ from test_walk_task import nominal_task, walk_config
 DURATION = 7.0
 
 
-def recovery_env(impulse: tuple[float, float], trials: int = 3, after_s: float = 0.5) -> PushRecoveryEnv:
+def recovery_env(
+    impulse: tuple[float, float], trials: int = 3, after_s: float = 0.5, backward_share: float = 0.5
+) -> PushRecoveryEnv:
     push = {"per_episode": 1, "impulse": {"low": impulse[0], "high": impulse[1]}}
     task = nominal_task(
         randomization={**NO_RANDOMIZATION.model_dump(), "push": push},
-        recovery={"trials": trials, "after_s": after_s},
+        recovery={"trials": trials, "after_s": after_s, "backward_share": backward_share},
     )
     return PushRecoveryEnv(task=task, episode_duration=DURATION)
 
@@ -88,6 +90,22 @@ def test_trials_draw_new_pushes_from_the_push_range() -> None:
     assert np.all(t0s == t0s[0])  # one push time per walk
     assert np.all((np.abs(impulses) >= 1.0) & (np.abs(impulses) <= 2.0))
     assert len(set(impulses.tolist())) == 6 and {-1.0, 1.0} <= set(np.sign(impulses).tolist())
+
+
+@pytest.mark.parametrize(("share", "lo", "hi"), [(0.0, 0, 0), (0.8, 65, 95), (1.0, 100, 100)])
+def test_retried_pushes_are_backward_at_the_configured_share(share: float, lo: int, hi: int) -> None:
+    """``recovery.backward_share``: of 100 retried pushes (25 walks of 5 trials), as many backward as configured;
+    the walk's own pushes stay even."""
+    env = recovery_env((1.0, 1.0), trials=5, after_s=0.02, backward_share=share)
+    _, info = env.reset(seed=3)
+    first: list[float] = []
+    retried: list[float] = []
+    while len(retried) < 100:
+        (first if info["recovery"]["trial"] == 1 else retried).append(info["recovery"]["push"][1])
+        run_trial(env)
+        _, info = env.reset()
+    assert lo <= sum(i < 0 for i in retried) <= hi
+    assert 0 < sum(i < 0 for i in first) < len(first)
 
 
 def test_a_walk_that_falls_before_its_push_starts_afresh() -> None:

@@ -4,7 +4,8 @@ In the walking task a push is rare: two per 20-s episode, most of them weak, so 
 a few hundred pushes of the strength the evaluation asks a policy to survive. Here each walk has one push
 (``randomization.push`` with ``per_episode: 1``). The state just before it is kept (a copy of the env), and the push
 is tried ``recovery.trials`` times from that state, each trial with an impulse and sign drawn anew from
-``randomization.push`` and with fresh sensor noise. A trial ends ``recovery.after_s`` s after its push starts
+``randomization.push`` (backward with chance ``recovery.backward_share``, even by default) and with fresh sensor
+noise. A trial ends ``recovery.after_s`` s after its push starts
 (truncated, so that a learner bootstraps the value of where it stands) or at a fall; then the next trial starts
 from the kept state, and after the last one a new walk starts with every randomization drawn anew. The walk up
 to the push is trained on as in the walking task, so the policy keeps walking.
@@ -63,7 +64,7 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
             base.np_random = np.random.default_rng(int(self._rng.integers(2**63)))  # fresh sensor noise
             assert self._push is not None
             p = base.task.randomization.push
-            impulse = float(self._rng.uniform(p.impulse.low, p.impulse.high)) * float(self._rng.choice([-1.0, 1.0]))
+            impulse = float(self._rng.uniform(p.impulse.low, p.impulse.high)) * self._sign()
             push = Push(self._push.t0, p.duration, impulse)
             base.pusher.reset((push,))
             base._randomization["pushes"] = [(push.t0, push.impulse)]
@@ -84,6 +85,13 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
         if push is not None and not terminated and base.sim.time >= push.t0 + self.recovery.after_s - 1e-9:
             truncated = True
         return obs, reward, terminated, truncated, self._with_trial(info)
+
+    def _sign(self) -> float:
+        """A retried push's direction: backward with chance ``recovery.backward_share``."""
+        share = self.recovery.backward_share
+        if share == 0.5:  # the even draw as it always was, so that a seed's trials stay as they were
+            return float(self._rng.choice([-1.0, 1.0]))
+        return -1.0 if self._rng.random() < share else 1.0
 
     def _with_trial(self, info: dict[str, Any]) -> dict[str, Any]:
         push = None if self._push is None else (self._push.t0, self._push.impulse)

@@ -183,6 +183,8 @@ class RecoveryConfig(StrictModel):
 
     trials: Annotated[int, Field(ge=1, le=100)] = 4
     after_s: Annotated[float, Field(gt=0.0, le=10.0)] = 2.5
+    #: Chance that a retried push (trials 2 on) is backward (-x); the walk's own push stays the walking task's ±.
+    backward_share: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
 
 
 class WalkTaskConfig(StrictModel):
