@@ -7,7 +7,7 @@
     .venv/bin/python benchmarks/push_probe.py oracle-eval RUN_OR_ZIP [--episodes 20] [--duration 20] [--out DIR]
     .venv/bin/python benchmarks/push_probe.py oracle-recover --out runs/oracle_recover [--set KEY=VALUE ...]
     .venv/bin/python benchmarks/push_probe.py checkpoints RUN [--every 500000] [--episodes 20] --out FILE.json
-    .venv/bin/python benchmarks/push_probe.py as-walk MODEL.zip --out MODEL.zip [--duration 20]
+    .venv/bin/python benchmarks/push_probe.py as-walk MODEL.zip --out MODEL.zip [--duration 20] [--mirror HALF]
 
 All but ``checkpoints`` on the walking task's evaluation conditions (``configs/walk.yaml``, nominal robot, friction
 0.75, the command 0.23 m/s), with 16 pushes of 2 N·s: 8 start times spread over one gait cycle from 4 s, each
@@ -37,6 +37,7 @@ backward and forward.
   on the nominal walk at 0.23 m/s (its speed, stride and cost of transport): push survival against training steps.
 - ``as-walk``: a push-recovery policy as the walking task's (how one is shipped as ``models/walk.zip``): a copy of
   the zip whose env is the walking task of 20-s walks without recovery trials; the weights are copied byte for byte.
+  ``--mirror`` also sets the task's ``action.mirror`` (the same weights seen through the mirror, docs/rl.md).
 """
 
 from __future__ import annotations
@@ -277,6 +278,13 @@ def as_walk(args: argparse.Namespace) -> int:
 
     try:
         env_kwargs = walking_env_kwargs(read_model_info(args.model).env_kwargs, args.duration)
+        if args.mirror is not None:  # the same weights through the mirror (or without it)
+            from biped.configio import validate
+            from biped.envs.walk_config import WalkTaskConfig
+
+            data = env_kwargs["task"].model_dump()
+            data["action"]["mirror"] = args.mirror
+            env_kwargs["task"] = validate(WalkTaskConfig, data, "--mirror")
         retag_model_file(args.model, args.out, env_kwargs)
     except (BipedError, OSError) as err:  # not a walking-task policy zip; an --out that cannot be written
         print(f"error: {err}", file=sys.stderr)
@@ -332,6 +340,12 @@ def main() -> int:
         "--duration", type=bounded_float("--duration", 4.5, 120.0, lo_open=False), default=20.0, help="episode, s"
     )
     w.add_argument("--out", type=Path, required=True)
+    w.add_argument(
+        "--mirror",
+        choices=("none", "left_swing", "right_swing"),
+        default=None,
+        help="also set the task's action.mirror (default: the model's own)",
+    )
     args = p.parse_args()
 
     if args.probe == "as-walk":

@@ -244,6 +244,20 @@ def test_retagging_changes_the_env_and_nothing_else(tmp_path: Path) -> None:
     assert {k for k in old if old[k] != new[k]} == {"biped_env_kwargs"}
 
 
+def test_as_walk_mirror_sets_the_mirror_and_nothing_else(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    before = read_model_info(MODELS_DIR / "walk.zip").env_kwargs["task"].model_dump()
+    half = "right_swing" if before["action"].pop("mirror") == "left_swing" else "left_swing"  # not the shipped one's
+    out = tmp_path / "mirrored.zip"
+    argv = ["push_probe.py", "as-walk", str(MODELS_DIR / "walk.zip"), "--out", str(out), "--mirror", half]
+    monkeypatch.setattr(sys, "argv", argv)
+    assert load_benchmark("push_probe").main() == 0
+    after = read_model_info(out).env_kwargs["task"].model_dump()
+    assert after["action"].pop("mirror") == half
+    assert after == before
+
+
 @pytest.mark.parametrize(
     ("model", "out", "needle"),
     [
