@@ -90,7 +90,8 @@ class HybridController:
     def mirrored(self) -> bool:
         """Whether the policy sees the robot's mirror image now (and its action is mirrored back): the reference
         clock is in the half-cycle ``action.mirror``."""
-        return in_mirrored_half(self.action.mirror, self.gait.phase(self.reference_time))
+        half = self.action.mirror
+        return half != "none" and in_mirrored_half(half, self.gait.phase(self.reference_time))
 
     @property
     def standing_reference(self) -> NDArray[np.float64]:

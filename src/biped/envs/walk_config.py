@@ -91,7 +91,7 @@ class ActionConfig(StrictModel):
     mirror: MirrorHalf = "none"
 
     @model_validator(mode="after")
-    def _timing_needs_a_gait(self) -> ActionConfig:
+    def _gait_options_need_a_gait(self) -> ActionConfig:
         if self.mode == "pure" and self.timing > 0:
             raise ValueError("action.timing needs action.mode = residual (a pure policy has no gait clock to pace)")
         if self.mode == "pure" and self.mirror != "none":
