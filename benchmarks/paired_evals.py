@@ -12,24 +12,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 from typing import Any
 
 
 def survived(paths: str) -> dict[int, bool]:
     """Each episode's seed and whether it ended without a fall, over the comma-separated metrics files."""
-    from biped.errors import ConfigError
+    from biped.rl.evaluate import read_episodes
 
-    out: dict[int, bool] = {}
-    for path in paths.split(","):
-        if not Path(path).is_file():
-            raise ConfigError(f"{path}: no such metrics file (biped eval --out DIR writes DIR/metrics.json)")
-        try:
-            episodes = json.loads(Path(path).read_text())["per_episode"]
-        except (json.JSONDecodeError, KeyError, TypeError) as err:
-            raise ConfigError(f"{path}: not a biped eval metrics file ({err})") from None
-        out.update({int(e["seed"]): not e["fell"] for e in episodes})
-    return out
+    return {int(e["seed"]): not e["fell"] for e in read_episodes(paths)}
 
 
 def compare(new: dict[int, bool], base: dict[int, bool]) -> dict[str, Any]:

@@ -21,30 +21,16 @@ from pathlib import Path
 from typing import Any
 
 
-def _episodes(paths: str) -> list[dict[str, Any]]:
-    from biped.errors import ConfigError
-
-    out: list[dict[str, Any]] = []
-    for path in paths.split(","):
-        if not Path(path).is_file():
-            raise ConfigError(f"{path}: no such metrics file (biped eval --out DIR writes DIR/metrics.json)")
-        try:
-            episodes = json.loads(Path(path).read_text())["per_episode"]
-        except (json.JSONDecodeError, KeyError, TypeError) as err:
-            raise ConfigError(f"{path}: not a biped eval metrics file ({err})") from None
-        out += episodes
-    return out
-
-
 def table(paths: str, bins: int) -> dict[str, Any]:
     """Falls and pushes per direction and phase bin over the episodes of ``paths`` (one push per episode)."""
     from biped.errors import ConfigError
     from biped.gait.params import load_gait
+    from biped.rl.evaluate import read_episodes
 
     gait = load_gait()
     counts = {d: [[0, 0] for _ in range(bins)] for d in ("forward", "backward")}
     clock = "recorded"
-    for e in _episodes(paths):
+    for e in read_episodes(paths):
         pushes = e.get("pushes") or []
         if len(pushes) != 1:
             raise ConfigError(f"{paths}: episode {e.get('seed')} has {len(pushes)} pushes; one per episode is needed")
