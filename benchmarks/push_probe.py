@@ -48,7 +48,7 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -295,6 +295,7 @@ def as_walk(args: argparse.Namespace) -> int:
 
 def main() -> int:
     from biped.cli.common import bounded_float, int_in_range
+    from biped.envs.walk_config import MirrorHalf
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="probe", required=True)
@@ -342,7 +343,7 @@ def main() -> int:
     w.add_argument("--out", type=Path, required=True)
     w.add_argument(
         "--mirror",
-        choices=("none", "left_swing", "right_swing"),
+        choices=get_args(MirrorHalf),
         default=None,
         help="also set the task's action.mirror (default: the model's own)",
     )

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
+import sys
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -53,3 +55,16 @@ def load_benchmark(name: str) -> ModuleType:
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def run_benchmark(monkeypatch: pytest.MonkeyPatch, name: str, *argv: str) -> int:
+    """``benchmarks/NAME.py``'s ``main()`` with ``argv`` as its command line: its exit code."""
+    monkeypatch.setattr(sys, "argv", [str(BENCHMARKS / f"{name}.py"), *argv])
+    code: int = load_benchmark(name).main()
+    return code
+
+
+def write_metrics(path: Path, episodes: list[dict[str, Any]]) -> str:
+    """A ``biped eval`` metrics file holding only these ``per_episode`` records; its path."""
+    path.write_text(json.dumps({"per_episode": episodes}))
+    return str(path)

@@ -3,30 +3,19 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
-from types import ModuleType
 
 import pytest
 
-from conftest import BENCHMARKS, load_benchmark
-
-SCRIPT = BENCHMARKS / "paired_evals.py"
-
-
-def paired() -> ModuleType:
-    return load_benchmark("paired_evals")
+from conftest import run_benchmark, write_metrics
 
 
 def metrics(path: Path, falls: dict[int, bool]) -> str:
-    path.write_text(json.dumps({"per_episode": [{"seed": s, "fell": f} for s, f in falls.items()]}))
-    return str(path)
+    return write_metrics(path, [{"seed": s, "fell": f} for s, f in falls.items()])
 
 
 def run(monkeypatch: pytest.MonkeyPatch, *argv: str) -> int:
-    monkeypatch.setattr(sys, "argv", [str(SCRIPT), *argv])
-    code: int = paired().main()
-    return code
+    return run_benchmark(monkeypatch, "paired_evals", *argv)
 
 
 def test_episodes_are_matched_by_seed_across_parts(

@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -17,10 +15,8 @@ from biped.envs.command_walk import BipedCommandWalkEnv
 from biped.envs.walk_config import NO_RANDOMIZATION
 from biped.gait.params import load_gait
 from biped.rl.evaluate import run_episode
-from conftest import BENCHMARKS, load_benchmark
+from conftest import run_benchmark, write_metrics
 from test_walk_task import SHORT, nominal_task
-
-SCRIPT = BENCHMARKS / "push_phases.py"
 
 
 class Pace:
@@ -45,19 +41,8 @@ def test_eval_records_the_paced_clocks_phase_at_the_push() -> None:
     assert abs(expected - env.gait.phase(t0)) > 0.02  # not the unpaced clock's
 
 
-def phases() -> ModuleType:
-    return load_benchmark("push_phases")
-
-
-def metrics(path: Path, episodes: list[dict[str, Any]]) -> str:
-    path.write_text(json.dumps({"per_episode": episodes}))
-    return str(path)
-
-
 def run(monkeypatch: pytest.MonkeyPatch, *argv: str) -> int:
-    monkeypatch.setattr(sys, "argv", [str(SCRIPT), *argv])
-    code: int = phases().main()
-    return code
+    return run_benchmark(monkeypatch, "push_phases", *argv)
 
 
 def test_falls_are_counted_per_direction_and_part_of_the_cycle(
@@ -66,18 +51,21 @@ def test_falls_are_counted_per_direction_and_part_of_the_cycle(
     def ep(seed: int, phase: float, impulse: float, fell: bool) -> dict[str, Any]:
         return {"seed": seed, "fell": fell, "pushes": [[5.0, impulse]], "push_phases": [phase]}
 
-    a = metrics(tmp_path / "a.json", [ep(0, 0.1, 2.0, False), ep(1, 0.3, -2.0, True), ep(2, 0.35, -2.0, False)])
-    b = metrics(tmp_path / "b.json", [ep(3, 0.99, -2.0, True), ep(4, 0.6, 2.0, True)])
+    a = write_metrics(tmp_path / "a.json", [ep(0, 0.1, 2.0, False), ep(1, 0.3, -2.0, True), ep(2, 0.35, -2.0, False)])
+    b = write_metrics(tmp_path / "b.json", [ep(3, 0.99, -2.0, True), ep(4, 0.6, 2.0, True)])
     out = tmp_path / "phases.json"
     assert run(monkeypatch, f"{a},{b}", "--bins", "4", "--out", str(out)) == 0
     (row,) = json.loads(out.read_text())
     assert row["clock"] == "recorded" and (row["falls"], row["pushes"]) == (3, 5)
+    g = load_gait()
+    unpaced = ((5.0 - g.start_duration) / g.period) % 1.0  # every push above starts at 5 s
+    gaps = [abs((p - unpaced + 0.5) % 1.0 - 0.5) for p in (0.1, 0.3, 0.35, 0.99, 0.6)]
+    assert row["clock_drift_max"] == pytest.approx(max(gaps))
     assert [(c["falls"], c["pushes"]) for c in row["forward"]] == [(0, 1), (0, 0), (1, 1), (0, 0)]
     assert [(c["falls"], c["pushes"]) for c in row["backward"]] == [(0, 0), (1, 2), (0, 0), (1, 1)]
     assert "backward 0/0 1/2 0/0 1/1" in capsys.readouterr().out
     # a file without recorded phases: the unpaced clock of configs/gait.yaml
-    g = load_gait()
-    old = metrics(
+    old = write_metrics(
         tmp_path / "old.json",
         [{"seed": 0, "fell": True, "command_mps": g.speed, "pushes": [[g.start_duration + 0.3 * g.period, -2.0]]}],
     )
@@ -91,10 +79,10 @@ def test_bad_input_is_one_line_and_exit_2(
 ) -> None:
     assert run(monkeypatch, str(tmp_path / "missing.json")) == 2
     assert "missing.json: no such metrics file" in capsys.readouterr().err.strip().splitlines()[-1]
-    two = metrics(tmp_path / "two.json", [{"seed": 0, "fell": False, "pushes": [[4.0, 2.0], [6.0, 2.0]]}])
+    two = write_metrics(tmp_path / "two.json", [{"seed": 0, "fell": False, "pushes": [[4.0, 2.0], [6.0, 2.0]]}])
     assert run(monkeypatch, two) == 2
     assert "has 2 pushes" in capsys.readouterr().err
-    other = metrics(tmp_path / "o.json", [{"seed": 0, "fell": False, "command_mps": 0.5, "pushes": [[4.0, 2.0]]}])
+    other = write_metrics(tmp_path / "o.json", [{"seed": 0, "fell": False, "command_mps": 0.5, "pushes": [[4.0, 2.0]]}])
     assert run(monkeypatch, other) == 2
     assert "no recorded push phase" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exc:
