@@ -31,13 +31,15 @@ DURATION = 7.0
 
 
 def recovery_env(
-    impulse: tuple[float, float], trials: int = 3, after_s: float = 0.5, backward_share: float = 0.5
+    impulse: tuple[float, float],
+    trials: int = 3,
+    after_s: float = 0.5,
+    backward_share: float = 0.5,
+    focus: dict[str, Any] | None = None,
 ) -> PushRecoveryEnv:
     push = {"per_episode": 1, "impulse": {"low": impulse[0], "high": impulse[1]}}
-    task = nominal_task(
-        randomization={**NO_RANDOMIZATION.model_dump(), "push": push},
-        recovery={"trials": trials, "after_s": after_s, "backward_share": backward_share},
-    )
+    recovery = {"trials": trials, "after_s": after_s, "backward_share": backward_share, "focus": focus or {}}
+    task = nominal_task(randomization={**NO_RANDOMIZATION.model_dump(), "push": push}, recovery=recovery)
     return PushRecoveryEnv(task=task, episode_duration=DURATION)
 
 
@@ -108,6 +110,44 @@ def test_retried_pushes_are_backward_at_the_configured_share(share: float, lo: i
     assert 0 < sum(i < 0 for i in first) < len(first)
 
 
+@pytest.mark.parametrize("share", [0.0, 0.5, 1.0])
+def test_aimed_pushes_start_in_their_phase_window(share: float) -> None:
+    """``recovery.focus``: at share 1 every walk's push starts in the control step where the gait phase first
+    enters a configured window at or after its drawn time, and its retries there too; at share 0 no push is
+    moved; in between, some are."""
+    windows = [(0.5, 0.625), (0.125, 0.25)]
+    env = recovery_env((1.0, 1.0), trials=2, after_s=0.05, focus={"share": share, "phases": windows})
+    drawn = BipedCommandWalkEnv(task=env.base.task, episode_duration=DURATION)  # the same walks, never aimed
+    moved, seen = 0, set()
+    for seed in range(8):
+        _, info = env.reset(seed=seed)
+        _, plain = drawn.reset(seed=seed)
+        t_drawn = plain["randomization"]["pushes"][0][0]
+        phase_at = {}  # sim time at the start of each control step -> the gait phase there
+        action = np.zeros(env.base.n_actions, np.float32)
+        while True:
+            phase_at[round(env.base.sim.time, 6)] = env.base.gait.phase(env.base.reference_time)
+            _, _, terminated, truncated, info = env.step(action)
+            assert not terminated
+            if truncated:
+                break
+        t0 = info["recovery"]["push"][0]
+        assert env.base.pusher.pushes[0].t0 == t0 and info["randomization"]["pushes"] == [info["recovery"]["push"]]
+        if t0 != t_drawn:
+            moved += 1
+            inside = [w for w in windows if w[0] <= phase_at[round(t0, 6)] < w[1]]
+            assert t0 > t_drawn and inside
+            seen.add(inside[0])
+            # the first control step from the drawn time on that lies in the window
+            earlier = [t for t in phase_at if t_drawn - 1e-9 <= t < t0 - 1e-9]
+            assert all(not inside[0][0] <= phase_at[t] < inside[0][1] for t in earlier)
+        _, info = env.reset()
+        assert info["recovery"]["trial"] == 2 and info["recovery"]["push"][0] == t0  # the retry starts there too
+    assert (moved == 0) if share == 0.0 else (moved == 8 if share == 1.0 else 0 < moved < 8)
+    if share == 1.0:
+        assert seen == set(windows)
+
+
 def test_a_walk_that_falls_before_its_push_starts_afresh() -> None:
     env = recovery_env((1.0, 1.0), trials=3)
     _, info = env.reset(seed=0)
@@ -154,7 +194,14 @@ def test_the_recovery_block_selects_the_env_and_evaluation_drops_it() -> None:
 
 @pytest.mark.parametrize(
     ("recovery", "field"),
-    [({"trials": 0}, "recovery.trials"), ({"after_s": -1.0}, "recovery.after_s"), ({"trials": 2}, "per_episode = 1")],
+    [
+        ({"trials": 0}, "recovery.trials"),
+        ({"after_s": -1.0}, "recovery.after_s"),
+        ({"trials": 2}, "per_episode = 1"),
+        ({"focus": {"share": 1.5}}, "recovery.focus.share"),
+        ({"focus": {"phases": [[0.6, 0.5]]}}, "recovery.focus.phases"),
+        ({"focus": {"phases": []}}, "recovery.focus.phases"),
+    ],
 )
 def test_bad_recovery_config_is_one_line_and_exit_2(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], recovery: dict[str, Any], field: str

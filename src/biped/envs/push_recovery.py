@@ -8,7 +8,9 @@ is tried ``recovery.trials`` times from that state, each trial with an impulse a
 noise. A trial ends ``recovery.after_s`` s after its push starts
 (truncated, so that a learner bootstraps the value of where it stands) or at a fall; then the next trial starts
 from the kept state, and after the last one a new walk starts with every randomization drawn anew. The walk up
-to the push is trained on as in the walking task, so the policy keeps walking.
+to the push is trained on as in the walking task, so the policy keeps walking. With ``recovery.focus`` a share of
+the walks aim their push at a part of the gait cycle (the first eighth of either swing by default, where the shipped
+policy falls from backward pushes): the push waits from its drawn time for the first control step in the window.
 
 Everything else (observation, action, reward, randomization, the fall test) is the walking task's:
 :class:`~biped.envs.command_walk.BipedCommandWalkEnv`, whose object this wrapper restores in place (its attributes
@@ -50,6 +52,7 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
         self._kept: tuple[BipedCommandWalkEnv, NDArray[np.float32]] | None = None  # the env before the push, its obs
         self._trial = 0
         self._push: Push | None = None
+        self._focus: tuple[float, float] | None = None  # the phase window this walk's push waits for, if aimed
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -75,10 +78,24 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
         obs, info = base.reset(seed=seed, options=options)
         self._kept, self._trial = None, 1
         self._push = base.pusher.pushes[0] if base.pusher.pushes else None
+        focus, self._focus = self.recovery.focus, None
+        if focus.share > 0.0 and self._push is not None and self._rng.random() < focus.share:  # drawn only then
+            self._focus = focus.phases[int(self._rng.integers(len(focus.phases)))]
+            base.pusher.reset(())  # until the window comes
+            base._randomization["pushes"] = []
         return obs, self._with_trial(info)
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         base, push = self.base, self._push
+        if push is not None and self._focus is not None:  # an aimed push not started yet
+            lo, hi = self._focus
+            if base.sim.time >= push.t0 - 1e-9 and lo <= base.gait.phase(base.reference_time) < hi:  # it starts now
+                push = self._push = Push(base.sim.time, push.duration, push.impulse)
+                base.pusher.reset((push,))
+                base._randomization["pushes"] = [(push.t0, push.impulse)]
+                self._focus = None
+            else:
+                push = None
         if push is not None and self._kept is None and base.sim.time + base.control_dt > push.t0 + 1e-9:
             self._kept = (copy.deepcopy(base), base._last_obs.copy())  # the push starts in this control step
         obs, reward, terminated, truncated, info = base.step(action)

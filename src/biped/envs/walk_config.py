@@ -175,6 +175,26 @@ class RandomizationConfig(StrictModel):
         return self
 
 
+class PushFocusConfig(StrictModel):
+    """Pushes aimed at parts of the gait cycle: with chance ``share`` a walk's push does not start at its drawn
+    time but at the first control step from then on whose gait phase (0 = the left foot lifts off, as
+    ``info["phase"]``) lies in one of ``phases`` (each ``[low, high)``, a fraction of the cycle), the window drawn
+    evenly per walk. Its retried pushes then start there too."""
+
+    share: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+    phases: tuple[tuple[float, float], ...] = ((0.0, 0.125), (0.5, 0.625))
+
+    @field_validator("phases")
+    @classmethod
+    def _windows(cls, phases: tuple[tuple[float, float], ...]) -> tuple[tuple[float, float], ...]:
+        if not phases:
+            raise ValueError("phases must hold at least one [low, high) window")
+        for lo, hi in phases:
+            if not 0.0 <= lo < hi <= 1.0:
+                raise ValueError(f"phase window [{lo}, {hi}) must have 0 <= low < high <= 1")
+        return phases
+
+
 class RecoveryConfig(StrictModel):
     """Push-recovery training (``biped/BipedPushRecovery-v0``, :mod:`biped.envs.push_recovery`): each walk's state
     just before its push is kept, and the push is tried ``trials`` times from it, each with a new impulse and sign
@@ -185,6 +205,7 @@ class RecoveryConfig(StrictModel):
     after_s: Annotated[float, Field(gt=0.0, le=10.0)] = 2.5
     #: Chance that a retried push (trials 2 on) is backward (-x); the walk's own push stays the walking task's ±.
     backward_share: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
+    focus: PushFocusConfig = PushFocusConfig()
 
 
 class WalkTaskConfig(StrictModel):
