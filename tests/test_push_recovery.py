@@ -266,7 +266,12 @@ def test_the_recovery_config_is_the_push_fine_tuning_plus_trials() -> None:
     from biped.rl.config import load_train_config
 
     push, rec = (load_train_config(CONFIG_DIR / f"{n}.yaml").model_dump() for n in ("walk_push", "walk_recover"))
-    assert rec["env"]["task"].pop("recovery") == {"trials": 4, "after_s": 2.5, "backward_share": 0.5}
+    assert rec["env"]["task"].pop("recovery") == {
+        "trials": 4,
+        "after_s": 2.5,
+        "backward_share": 0.5,
+        "focus": {"share": 0.0, "phases": ((0.0, 0.125), (0.5, 0.625))},
+    }
     assert push["env"]["task"].pop("recovery") is None
     assert rec["env"]["task"]["randomization"]["push"]["impulse"] == {"low": 1.5, "high": 2.5}
     for c in (push, rec):
