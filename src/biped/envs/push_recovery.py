@@ -9,8 +9,8 @@ noise. A trial ends ``recovery.after_s`` s after its push starts
 (truncated, so that a learner bootstraps the value of where it stands) or at a fall; then the next trial starts
 from the kept state, and after the last one a new walk starts with every randomization drawn anew. The walk up
 to the push is trained on as in the walking task, so the policy keeps walking. With ``recovery.focus`` a share of
-the walks aim their push at a part of the gait cycle (the first eighth of either swing by default, where the shipped
-policy falls from backward pushes): the push waits from its drawn time for the first control step in the window.
+the walks aim their push at a part of the gait cycle (the first eighth of either swing by default, where the policy
+D2 fell from backward pushes): the push waits from its drawn time for the first control step in the window.
 
 Everything else (observation, action, reward, randomization, the fall test) is the walking task's:
 :class:`~biped.envs.command_walk.BipedCommandWalkEnv`, whose object this wrapper restores in place (its attributes
