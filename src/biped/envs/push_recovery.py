@@ -68,11 +68,9 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
             assert self._push is not None
             p = base.task.randomization.push
             impulse = float(self._rng.uniform(p.impulse.low, p.impulse.high)) * self._sign()
-            push = Push(self._push.t0, p.duration, impulse)
-            base.pusher.reset((push,))
-            base._randomization["pushes"] = [(push.t0, push.impulse)]
+            self._push = Push(self._push.t0, p.duration, impulse)
+            self._apply(self._push)
             self._trial += 1
-            self._push = push
             info = base._info(fell=False, nonfinite=False, healthy=True)
             return obs.copy(), self._with_trial(info)
         obs, info = base.reset(seed=seed, options=options)
@@ -81,8 +79,7 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
         focus, self._focus = self.recovery.focus, None
         if focus.share > 0.0 and self._push is not None and self._rng.random() < focus.share:  # drawn only then
             self._focus = focus.phases[int(self._rng.integers(len(focus.phases)))]
-            base.pusher.reset(())  # until the window comes
-            base._randomization["pushes"] = []
+            self._apply(None)  # until the window comes
         return obs, self._with_trial(info)
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
@@ -91,8 +88,7 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
             lo, hi = self._focus
             if base.sim.time >= push.t0 - 1e-9 and lo <= base.gait.phase(base.reference_time) < hi:  # it starts now
                 push = self._push = Push(base.sim.time, push.duration, push.impulse)
-                base.pusher.reset((push,))
-                base._randomization["pushes"] = [(push.t0, push.impulse)]
+                self._apply(push)
                 self._focus = None
             else:
                 push = None
@@ -102,6 +98,12 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
         if push is not None and not terminated and base.sim.time >= push.t0 + self.recovery.after_s - 1e-9:
             truncated = True
         return obs, reward, terminated, truncated, self._with_trial(info)
+
+    def _apply(self, push: Push | None) -> None:
+        """Make ``push`` (or none) the one the walk's pusher applies and its ``info["randomization"]`` reports."""
+        pushes = () if push is None else (push,)
+        self.base.pusher.reset(pushes)
+        self.base._randomization["pushes"] = [(q.t0, q.impulse) for q in pushes]
 
     def _sign(self) -> float:
         """A retried push's direction: backward with chance ``recovery.backward_share``."""
