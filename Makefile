@@ -18,7 +18,7 @@ export MUJOCO_GL ?= egl
 unexport PYTHONDONTWRITEBYTECODE
 DEMO_OUT ?= runs/demo
 
-.PHONY: install debs demo test lint typecheck pytest bench clean
+.PHONY: install debs lock demo test lint typecheck pytest bench clean
 
 install: $(STAMP)
 
@@ -29,16 +29,30 @@ debs:
 		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
 	fi
 
-$(STAMP): pyproject.toml | debs
+$(STAMP): pyproject.toml requirements.lock | debs
 	@$(MAKE) --no-print-directory debs
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	# --no-compile: no byte-compiling every file of torch, jax and ray at install; what is imported compiles on first use
-	$(BIN)/pip install -q --no-compile -e '.[dev]'
+	# --no-compile: no byte-compiling every file of torch, jax and ray at install; what is imported compiles on first use.
+	# The locked set first (every install the same), then the project itself with everything it declares.
+	$(BIN)/pip install -q --no-compile -r requirements.lock
+	$(BIN)/pip install -q --no-compile --no-deps -e '.[dev]'
+	$(BIN)/pip check
 	# Debian's ROS 1 is built for the system Python 3.11: append its dist-packages *after* the venv's own
 	# site-packages, so `import rospy` works and the venv's pinned numpy/yaml still win.
 	echo /usr/lib/python3/dist-packages > $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/zz_debian_ros.pth
 	touch $(STAMP)
+
+# Resolve pyproject.toml's ranges afresh in a scratch venv and pin the result in requirements.lock.
+lock:
+	rm -rf build/lock-venv
+	$(PYTHON) -m venv build/lock-venv
+	build/lock-venv/bin/pip install -q --upgrade pip
+	build/lock-venv/bin/pip install -q --no-compile -e '.[dev]'
+	{ echo "# The exact environment \`make install\` builds (Python 3.11, Linux x86_64, CPU). Regenerate with \`make lock\`."; \
+	  echo "# pyproject.toml states the ranges a library install accepts; this file pins one tested set of them."; \
+	  build/lock-venv/bin/pip freeze --exclude-editable | grep -v '^biped'; } > requirements.lock
+	rm -rf build/lock-venv
 
 demo: install
 	$(BIN)/biped model info
@@ -60,7 +74,7 @@ test: lint typecheck pytest
 bench: install
 	$(BIN)/python benchmarks/bench_env.py
 	$(BIN)/python benchmarks/bench_train.py
-	$(BIN)/python benchmarks/bench_timestep.py
+	$(BIN)/python benchmarks/bench_servo.py
 
 clean:
 	rm -rf $(VENV) runs build *.egg-info src/*.egg-info .mypy_cache .ruff_cache .pytest_cache

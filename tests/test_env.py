@@ -17,7 +17,7 @@ from biped.envs.biped_walk import ACTION_MODES, OBS_SIZE, BipedWalkEnv, obs_slic
 from biped.envs.randomization import FrictionRange, parse_friction
 from biped.envs.rewards import TERM_KEYS
 from biped.errors import ConfigError
-from biped.robot.mjcf import MOUNTS
+from biped.robot.mjcf import MOUNTS, servo_ctrl_slices
 from conftest import mj
 
 SL = obs_slices()
@@ -248,7 +248,7 @@ def test_torque_actions_scale_to_the_actuator_limits() -> None:
     env = make(action_mode="torque")
     env.reset(seed=0)
     env.step(np.ones(6, np.float32))
-    np.testing.assert_allclose(mj(env).data.ctrl[mj(env).servo_ids], env.robot.effort_limit)
+    np.testing.assert_allclose(mj(env).data.ctrl[servo_ctrl_slices(mj(env).model)[2]], env.robot.effort_limit)
 
 
 def test_observation_layout_is_documented() -> None:

@@ -61,11 +61,15 @@ def test_urdf_and_mujoco_agree(robot: RobotConfig, tmp_path: Path) -> None:
         lim = joint.find("limit")
         assert lim is not None
         np.testing.assert_allclose(j.range, [float(lim.get("lower")), float(lim.get("upper"))])  # type: ignore[arg-type]
-        # URDF effort = the stall torque: the drive's voltage clamp and the joint's current limit
-        assert model.actuator(name).forcerange[1] == pytest.approx(float(lim.get("effort")))  # type: ignore[arg-type]
-        assert model.jnt_actfrcrange[j.id, 1] == pytest.approx(float(lim.get("effort")))  # type: ignore[arg-type]
-        emf = model.actuator(names.back_emf_actuator(str(name)))
-        assert -emf.biasprm[2] * float(lim.get("velocity")) == pytest.approx(float(lim.get("effort")))  # type: ignore[arg-type]
+        # URDF effort = the stall torque (the dcmotor's current limit), velocity = its no-load speed: the motor
+        # constant K = V/no_load_speed and resistance R = K·V/stall put the voltage line's zero-speed torque
+        # (K/R)·V at the stall torque and its zero-torque speed V/K at the no-load speed
+        servo = model.actuator(name)
+        effort, velocity = float(lim.get("effort")), float(lim.get("velocity"))  # type: ignore[arg-type]
+        assert servo.forcerange[1] == pytest.approx(effort)
+        resistance, k, vmax = servo.gainprm[0], servo.gainprm[1], servo.gainprm[7]
+        assert k / resistance * vmax == pytest.approx(effort)
+        assert vmax / k == pytest.approx(velocity)
     # MuJoCo's own URDF importer reads our file to the same leg inertias
     path = tmp_path / "biped.urdf"
     path.write_text(urdf)
@@ -79,7 +83,9 @@ def test_urdf_and_mujoco_agree(robot: RobotConfig, tmp_path: Path) -> None:
 @pytest.mark.parametrize("mount", ["planar", "free"])
 def test_mujoco_model_has_sensors_and_actuators(robot: RobotConfig, mount: str) -> None:
     model = build_model(robot, mount)  # type: ignore[arg-type]
-    assert [model.actuator(i).name for i in range(model.nu)] == list(names.ACTUATOR_NAMES)  # drives, then back-EMF
+    assert [model.actuator(i).name for i in range(model.nactuator)] == list(names.ACTUATOR_NAMES)  # one dcmotor each
+    assert model.nu == 3 * names.N_JOINTS and model.na == names.N_JOINTS  # its integral state
+    assert list(model.actuator_ctrlnum) == [3] * names.N_JOINTS  # q_ref, qd_ref, tau_ff
     assert model.nq == (9 if mount == "planar" else 13)
     for s in (
         names.IMU_QUAT,
@@ -92,7 +98,7 @@ def test_mujoco_model_has_sensors_and_actuators(robot: RobotConfig, mount: str) 
     # the MJCF round-trips through MuJoCo's XML parser
     again = mujoco.MjModel.from_xml_string(to_mjcf(robot, mount))  # type: ignore[arg-type]
     assert again.nbody == model.nbody and again.nsensor == model.nsensor and again.nu == model.nu
-    np.testing.assert_allclose(again.actuator_biasprm, model.actuator_biasprm, rtol=1e-5)  # XML: 6 digits
+    np.testing.assert_allclose(again.actuator_gainprm, model.actuator_gainprm, rtol=1e-5)  # XML: 6 digits
 
 
 def test_standing_robot_rests_on_its_feet(robot: RobotConfig) -> None:

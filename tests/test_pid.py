@@ -46,13 +46,13 @@ def test_step_response_matches_ode_solution() -> None:
 
 def test_saturation_and_anti_windup() -> None:
     pid = _single(kp=10.0, ki=100.0, kd=0.0, limit=2.0, dt=0.01)
-    # a huge persistent error: output saturates and the integrator must not wind up
+    # a huge persistent error: output saturates and the integrator stops at its clamp, limit/ki
     for _ in range(1000):
         u = pid([10.0], [0.0], [0.0], [0.0])
         assert abs(u[0]) <= 2.0
     assert u[0] == pytest.approx(2.0)
-    assert pid.integral[0] == pytest.approx(0.0)
-    # once the error reverses the output reverses at once (no stored windup to unwind)
+    assert pid.integral[0] == pytest.approx(2.0 / 100.0)
+    # the stored integral is at most one limit's worth: a reversed error of 1 rad (kp·e = -10) reverses the output
     assert pid([-1.0], [0.0], [0.0], [0.0])[0] < 0.0
 
 

@@ -21,6 +21,7 @@ from biped.rl.curves import learning_curve, plot_learning_curve, read_curve_csv,
 from biped.rl.evaluate import evaluate
 from biped.rl.train import RunDirError, best_model_in, resume, train
 from biped.robot.config import load_robot
+from conftest import OLD_PHYSICS_POLICY
 
 TINY = {
     "timesteps": 300,
@@ -238,6 +239,7 @@ def test_eq4_return_of_a_trajectory_matches_the_env(tmp_path: Path) -> None:
     assert ret == pytest.approx(ep.ret, rel=1e-6, abs=1e-6)
 
 
+@OLD_PHYSICS_POLICY
 def test_the_shipped_policy_loads_and_stands_up_to_its_first_seconds() -> None:
     from biped.cli.evaluate import DEFAULT_MODEL
 

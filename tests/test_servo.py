@@ -61,8 +61,11 @@ def test_torque_speed_envelope_holds_in_every_physics_step(mode: str) -> None:
     assert not ((tau * qd > 0) & (np.abs(qd) > w0)).any()  # no drive above the no-load speed
 
 
-def _gravity_free(robot: RobotConfig, q0: np.ndarray) -> Simulator:
-    sim = Simulator(robot)
+ZERO_GAINS = PIDGains(kp=np.zeros(6), ki=np.zeros(6), kd=np.zeros(6))
+
+
+def _gravity_free(robot: RobotConfig, q0: np.ndarray, gains: PIDGains | None = None) -> Simulator:
+    sim = Simulator(robot, gains=gains)
     sim.model.opt.gravity[:] = 0.0
     sim.reset(q0)
     sim.data.qpos[1] += 0.5  # in the air: a pure step response of the joints, no contacts
@@ -70,17 +73,18 @@ def _gravity_free(robot: RobotConfig, q0: np.ndarray) -> Simulator:
     return sim
 
 
-def test_in_mujoco_pid_matches_a_fine_step_python_pid() -> None:
-    """A 0.2 rad step on every joint. Reference: the Python PID (eq. 3) at 0.1 ms, close to the continuous
-    controller. The in-MuJoCo servo at the model's 2 ms step, commanded every 20 ms (I held per command), stays
-    within 1 mrad of it; the explicit Python PID at the same 2 ms step misses by far more (its D term is explicit)."""
+def test_in_mujoco_pid_matches_the_python_pid() -> None:
+    """A 0.2 rad step on every joint. MuJoCo's servo at the model's 2 ms step, commanded every 20 ms, follows the
+    Python PID (eq. 3) commanding the same motor's torque every 2-ms step (zero servo gains) to within 1 mrad: the
+    controller inside MuJoCo is the paper's PID. Both stay within 2 cm·rad of the 0.1 ms Python PID (the continuous
+    controller)."""
     robot, gains = load_robot(), load_gains().arrays()
     assert robot.simulation.timestep == pytest.approx(0.002)
     q0 = standing_pose(0.4)
     q1 = q0 + 0.2
 
     def python_pid(timestep: float) -> np.ndarray:
-        sim = _gravity_free(with_timestep(robot, timestep), q0)
+        sim = _gravity_free(with_timestep(robot, timestep), q0, ZERO_GAINS)
         pid = PIDController(gains, robot.effort_limit, timestep)
         out = []
         for _ in range(25):
@@ -97,30 +101,32 @@ def test_in_mujoco_pid_matches_a_fine_step_python_pid() -> None:
         servo.append(sim.joint_pos())
     reference = python_pid(1e-4)
     assert np.abs(reference[-1] - q0).min() > 0.12  # it moved most of the step in 0.5 s
-    assert np.abs(np.array(servo) - reference).max() < 1e-3
-    assert np.abs(python_pid(0.002) - reference).max() > 5e-3
+    assert np.abs(np.array(servo) - python_pid(0.002)).max() < 1e-3
+    assert np.abs(np.array(servo) - reference).max() < 0.02
 
 
-def test_integral_freezes_while_the_drive_saturates() -> None:
-    """A target 0.5 rad beyond the knee's limit: the error never closes, the drive saturates, and conditional
-    integration keeps the integral from winding up."""
+def test_integral_stops_at_its_clamp_while_the_error_persists() -> None:
+    """A target 0.5 rad beyond the knee's limit: the error never closes, and the anti-windup clamp holds the
+    integral at ``stall/ki`` (its own torque never exceeds the stall torque); an I-only servo integrates from 0."""
     robot = load_robot()
+    gains = load_gains().arrays()
     q0 = standing_pose(0.4)
     sim = _gravity_free(robot, q0)
-    servos = JointServos(sim, load_gains().arrays())
+    servos = JointServos(sim, gains)
     target = q0.copy()
     target[1] = robot.joint_upper[1] + 0.5
-    for _ in range(25):  # 0.5 s: at the limit and at rest
+    for _ in range(250):  # 5 s: at the limit and at rest, 0.5 rad of error reaches the clamp in about 3.6 s
         servos.track(target, n=10)
     assert sim.joint_pos()[1] == pytest.approx(robot.joint_upper[1], abs=0.02)
-    frozen = servos.integral[1]
+    clamp = robot.effort_limit[1] / gains.ki[1]
+    assert servos.integral[1] == pytest.approx(clamp)
     for _ in range(50):
         servos.track(target, n=10)
-    assert servos.integral[1] == frozen  # saturated: not one more step of integration
-    unsat = PIDGains(kp=np.zeros(6), ki=np.full(6, 5.0), kd=np.zeros(6))  # I only: never saturates at first
-    servos = JointServos(_gravity_free(robot, q0), unsat)
-    servos.track(target, n=10)
-    assert servos.integral[1] > 0.0
+    assert servos.integral[1] == pytest.approx(clamp)  # not one step beyond
+    servos.reset()
+    assert servos.integral[1] == 0.0
+    servos.track(target, n=1)
+    assert 0.0 < servos.integral[1] < 0.01  # one 2-ms step of a ~0.4 rad error
 
 
 def test_zero_action_standing_pose_does_not_drift() -> None:

@@ -5,11 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from biped.control.pid import PIDGains
 from biped.robot.config import RobotConfig
 from biped.sim.simulator import Simulator
 from biped.sim.trajectory import Trajectory, TrajectoryRecorder
 
 CROUCH = np.array([-0.3, 0.6, -0.3] * 2)
+#: Servos without their PID: ``Simulator.step`` commands torques.
+LIMP = PIDGains(kp=np.zeros(6), ki=np.zeros(6), kd=np.zeros(6))
 
 
 @pytest.mark.parametrize("mount", ["planar", "free"])
@@ -26,7 +29,7 @@ def test_reset_puts_flat_feet_on_the_floor(robot: RobotConfig, mount: str) -> No
 
 
 def test_friction_is_applied_and_validated(robot: RobotConfig) -> None:
-    sim = Simulator(robot)
+    sim = Simulator(robot, gains=LIMP)
     sim.set_friction(0.55)
     assert sim.model.geom_friction[sim.floor_id, 0] == 0.55
     sim.reset(CROUCH)
@@ -40,7 +43,7 @@ def test_friction_is_applied_and_validated(robot: RobotConfig) -> None:
 
 
 def test_fall_and_blow_up_are_detected(robot: RobotConfig) -> None:
-    sim = Simulator(robot)
+    sim = Simulator(robot, gains=LIMP)
     sim.reset(CROUCH)
     assert sim.is_finite() and not sim.non_foot_ground_contact()
     assert sim.fall_reason(0.3) is None
@@ -58,7 +61,7 @@ def test_fall_and_blow_up_are_detected(robot: RobotConfig) -> None:
 
 
 def test_poses_after_a_step_match_the_new_state(robot: RobotConfig) -> None:
-    sim = Simulator(robot)
+    sim = Simulator(robot, gains=LIMP)
     sim.reset(CROUCH)
     for _ in range(50):
         sim.step(np.full(6, 2.0))
@@ -71,7 +74,7 @@ def test_poses_after_a_step_match_the_new_state(robot: RobotConfig) -> None:
 
 
 def test_recorder_roundtrip(robot: RobotConfig, tmp_path: object) -> None:
-    sim = Simulator(robot)
+    sim = Simulator(robot, gains=LIMP)
     sim.reset(CROUCH)
     rec = TrajectoryRecorder()
     for _ in range(10):

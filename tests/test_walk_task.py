@@ -169,7 +169,7 @@ def test_randomization_stays_in_range_is_applied_and_reported() -> None:
         np.testing.assert_allclose(mj(env).model.opt.gravity, [-9.81 * math.sin(a), 0.0, -9.81 * math.cos(a)])
         s = np.array(d["motor_strength"])
         assert np.all((r.motor_strength.low <= s) & (s <= r.motor_strength.high))
-        np.testing.assert_allclose(mj(env).model.jnt_actfrcrange[env.motors.joints, 1], stall * s)
+        np.testing.assert_allclose(mj(env).model.actuator_forcerange[env.motors.drive, 1], stall * s)
         assert r.latency.low <= d["latency_s"] <= r.latency.high + 1e-12
         seen_latency.add(d["latency_s"])
         assert len(d["pushes"]) == r.push.per_episode
@@ -337,7 +337,7 @@ def test_weaker_motors_give_less_torque(robot: RobotConfig) -> None:
     for s in (1.0, 0.5):
         sim = Simulator(robot)
         servos = JointServos(sim, load_gains().arrays())
-        MotorStrength(sim.model).apply(np.full(6, s), servos.gains.kp, servos.gains.kd)
+        MotorStrength(sim.model).apply(np.full(6, s), servos.gains)
         sim.reset(np.zeros(6))
         servos.track(np.full(6, 0.05), None, 1)
         torques.append(sim.joint_torque())

@@ -50,7 +50,7 @@ def _export(args: argparse.Namespace) -> int:
         from biped.control.pid import load_gains
 
         gains = load_gains().arrays()  # the servos as the project runs them: Table II's P and D in the drives
-        print(f"wrote {atomic_write_text(args.mjcf, to_mjcf(robot, args.mount, gains.kp, gains.kd))}")
+        print(f"wrote {atomic_write_text(args.mjcf, to_mjcf(robot, args.mount, gains=gains))}")
     return 0
 
 

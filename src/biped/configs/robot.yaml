@@ -26,11 +26,13 @@ masses:                 # kg, uniform boxes; total 3.9 kg
 # ROBOTIS Dynamixel XM540-W150 on a 4S LiPo (14.8 V). Datasheet: stall torque 8.9 N·m (14.8 V, 5.5 A),
 # no-load speed 66 rpm = 6.91 rad/s, gear ratio 152.3:1, 165 g. The rotor inertia is not published: 4.6 g·cm² is
 # assumed (a 22 mm coreless motor), so the reflected inertia (armature) is 4.6e-7 · 152.3² = 0.0107 kg·m².
-# The model: voltage saturation (|PID output| <= stall torque), back-EMF (-stall/no_load_speed per rad/s) and a
-# current limit (|torque| <= stall torque), i.e. the DC-motor line tau <= stall·(1 - qdot/no_load_speed).
+# The model is MuJoCo's dcmotor: the motor constant and resistance follow from voltage, stall torque and no-load
+# speed; the supply voltage bounds the drive (the DC-motor line tau <= stall·(1 - qdot/no_load_speed)) and the current
+# limit |torque| <= stall torque.
 actuators:
   xm540_w150:
     model: ROBOTIS Dynamixel XM540-W150, 14.8 V
+    voltage: 14.8           # V
     stall_torque: 8.9       # N·m
     no_load_speed: 6.91     # rad/s
     gear_ratio: 152.3

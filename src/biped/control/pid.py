@@ -103,12 +103,9 @@ class PIDController:
         u_pd = g.kp * e + g.kd * ed
         if tau_ff is not None:
             u_pd = u_pd + np.asarray(tau_ff, dtype=float)
-        trial = self.integral + e * self.dt
-        u_trial = u_pd + g.ki * trial
         lim = self.torque_limit
-        # Conditional integration: freeze where the output saturates and the error pushes further into saturation.
-        windup = ((u_trial > lim) & (e > 0)) | ((u_trial < -lim) & (e < 0))
-        self.integral = np.where(windup, self.integral, trial)
+        # Anti-windup as MuJoCo's servo (biped.robot.mjcf): the integral is clamped so that its own torque never
+        # exceeds the limit; it is updated before the output is computed (the dcmotor's ``actearly``).
         i_max = g.integral_limit(lim)
-        self.integral = np.clip(self.integral, -i_max, i_max)
+        self.integral = np.clip(self.integral + e * self.dt, -i_max, i_max)
         return np.clip(u_pd + g.ki * self.integral, -lim, lim)

@@ -81,8 +81,8 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
       limit (piecewise linear), tracked by the paper's PID (Table II) with zero reference velocity, its P and D
       inside MuJoCo's step at the physics rate, its I advanced once per control step
       (:class:`biped.control.servo.JointServos`).
-    - ``action_mode="torque"``: the servos' drive command (PWM), ±1 = ± the stall torque (8.9 N·m) at zero speed;
-      the motor's back-EMF and current limit shape what reaches the joint (``docs/robot.md``).
+    - ``action_mode="torque"``: the servos' torque command (a current-controlled motor), ±1 = ± the stall torque
+      (8.9 N·m); the supply voltage and the current limit bound what reaches the joint (``docs/robot.md``).
 
     ## Observation space
     ``Box(-inf, inf, (26,), float32)``: the paper's state (joint angles, joint velocities, CoM position, foot
@@ -229,7 +229,7 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.q_lower, self.q_upper = self.robot.joint_lower, self.robot.joint_upper
         self.effort = self.robot.effort_limit
         if action_mode == "torque" and isinstance(self.sim, Simulator):
-            set_servo_gains(self.sim.model, 0.0, 0.0)  # the drives take the action as a voltage (PWM) command
+            set_servo_gains(self.sim.model, 0.0, 0.0, 0.0)  # the servos take the action as a torque command
 
         self.action_space = spaces.Box(-1.0, 1.0, (names.N_JOINTS,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
@@ -348,7 +348,7 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "healthy": healthy,
         }
 
-    def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
+    def render(self) -> NDArray[np.uint8] | None:
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:

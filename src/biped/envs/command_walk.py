@@ -6,6 +6,7 @@ fall test and rendering and changes what a controller is asked for and what it s
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import numpy as np
@@ -243,7 +244,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
             float(rng.uniform(v.low, v.high)) if v.high > v.low else v.low for v in (r.payload, r.incline)
         )
         self.masses.apply(mass, payload)
-        self.motors.apply(motor, self.servos.gains.kp, self.servos.gains.kd)
+        self.motors.apply(motor, self.servos.gains)
         self.incline.apply(incline)
         latency = float(rng.uniform(r.latency.low, r.latency.high))
         self._latency_steps = min(self.frame_skip, round(latency / self.sim.dt))
@@ -371,6 +372,6 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         info["phase"] = self.gait.phase(self.reference_time)
         info["clock_rate"] = self.controller.rate
         info["mirrored"] = self.controller.mirrored
-        info["randomization"] = self._randomization
+        info["randomization"] = copy.deepcopy(self._randomization)  # each info its own (Gymnasium's rule)
         info["walking_speed_mps"] = self.walking_speed()
         return info

@@ -15,9 +15,10 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from biped.control.pid import PIDGains
 from biped.errors import ConfigError
 from biped.robot import names
-from biped.robot.mjcf import servo_actuator_ids
+from biped.robot.mjcf import servo_actuator_ids, set_servo_gains
 from biped.sim.engines import Physics
 from biped.sim.simulator import Simulator
 
@@ -45,30 +46,24 @@ class MassScaler:
 
 
 class MotorStrength:
-    """Scales each servo's whole torque: stall torque (the drive's clamp and the joint's current limit), its gains
-    and its back-EMF, as a weaker or stronger motor (torque constant ×s) would. The PID computes the same command;
-    the joint receives s times the torque. Call :meth:`apply` after any change of the servo gains."""
+    """Scales each servo's whole torque by ``s``, as a motor with ``s`` times the torque per volt would give: the PID's
+    gains (the same error asks for ``s`` times the torque), the stall torque (the current limit) and the slope of the
+    torque-speed line (the dcmotor's resistance ÷ ``s``); the no-load speed stays. Call :meth:`apply` after any
+    change of the servo gains."""
 
     def __init__(self, model: mujoco.MjModel) -> None:
         self.model = model
         self.drive = servo_actuator_ids(model)
-        self.emf = np.array([model.actuator(a).id for a in names.BACK_EMF_ACTUATORS])
-        self.joints = np.array([model.joint(j).id for j in names.JOINT_NAMES])
-        self.gain0 = model.actuator_gainprm[self.drive, 0].copy()
+        self.resistance0 = model.actuator_gainprm[self.drive, 0].copy()
         self.force0 = model.actuator_forcerange[self.drive].copy()
-        self.emf0 = model.actuator_biasprm[self.emf].copy()
-        self.actfrc0 = model.jnt_actfrcrange[self.joints].copy()
         self.scale = np.ones(names.N_JOINTS)
 
-    def apply(self, factors: NDArray[np.float64], kp: NDArray[np.float64], kd: NDArray[np.float64]) -> None:
+    def apply(self, factors: NDArray[np.float64], gains: PIDGains) -> None:
         s = np.asarray(factors, dtype=float).reshape(names.N_JOINTS)
         m = self.model
-        m.actuator_gainprm[self.drive, 0] = self.gain0 * s
-        m.actuator_biasprm[self.drive, 1] = -kp * s
-        m.actuator_biasprm[self.drive, 2] = -kd * s
         m.actuator_forcerange[self.drive] = self.force0 * s[:, None]
-        m.actuator_biasprm[self.emf] = self.emf0 * s[:, None]
-        m.jnt_actfrcrange[self.joints] = self.actfrc0 * s[:, None]
+        m.actuator_gainprm[self.drive, 0] = self.resistance0 / s  # before the gains: their kd carries the back-EMF
+        set_servo_gains(m, gains.kp * s, gains.kd * s, gains.ki * s)  # the integral's own torque: at most s·stall
         self.scale = s
 
 
@@ -229,7 +224,7 @@ class Perturbed(gym.Wrapper[Any, Any, Any, Any]):
             mujoco.mj_setState(sim.model, sim.data, state, spec)
             sim.forward()
         if p.motor_strength != 1.0:
-            self.motors.apply(np.full(names.N_JOINTS, p.motor_strength), self.gains.kp, self.gains.kd)
+            self.motors.apply(np.full(names.N_JOINTS, p.motor_strength), self.gains)
         self.push = None
         if p.push_impulse:
             steps = np.arange(round(p.push_window[0] / self.control_dt), round(p.push_window[1] / self.control_dt))

@@ -316,12 +316,27 @@ def env_kwargs_from_json(raw: dict[str, Any], where: str) -> dict[str, Any]:
     if "friction_range" in env_kwargs:
         env_kwargs["friction_range"] = tuple(env_kwargs["friction_range"])
     if isinstance(env_kwargs.get("robot"), dict):
-        env_kwargs["robot"] = validate(RobotConfig, env_kwargs["robot"], f"{where}: robot")
+        env_kwargs["robot"] = validate(RobotConfig, _with_supply_voltage(env_kwargs["robot"]), f"{where}: robot")
     if isinstance(env_kwargs.get("task"), dict):
         from biped.envs.walk_config import WalkTaskConfig
 
         env_kwargs["task"] = validate(WalkTaskConfig, env_kwargs["task"], f"{where}: task")
     return env_kwargs
+
+
+#: The supply voltage of the servo that robot descriptions saved before the servo became MuJoCo's ``dcmotor`` were
+#: simulated at (they name none): the XM540-W150's datasheet voltage.
+LEGACY_SUPPLY_VOLTAGE = 14.8
+
+
+def _with_supply_voltage(robot: dict[str, Any]) -> dict[str, Any]:
+    """A stored robot description with every actuator's ``voltage`` (older ones have none: see
+    :data:`LEGACY_SUPPLY_VOLTAGE`)."""
+    actuators = robot.get("actuators")
+    if not isinstance(actuators, dict):
+        return robot
+    fixed = {k: {"voltage": LEGACY_SUPPLY_VOLTAGE, **v} if isinstance(v, dict) else v for k, v in actuators.items()}
+    return {**robot, "actuators": fixed}
 
 
 def read_model_meta(path: str | Path) -> tuple[Algo, dict[str, Any]]:

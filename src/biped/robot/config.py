@@ -60,9 +60,11 @@ class Masses(StrictModel):
 
 class ActuatorSpec(StrictModel):
     """A geared DC servo, from its datasheet: the torque-speed line ``tau <= stall_torque·(1 - |qdot|/no_load_speed)``
-    while driving, ``|tau| <= stall_torque`` always, and the rotor's inertia reflected through the gearbox."""
+    while driving, ``|tau| <= stall_torque`` always, and the rotor's inertia reflected through the gearbox. MuJoCo's
+    ``dcmotor`` derives the motor constant and resistance from the voltage, stall torque and no-load speed."""
 
     model: str  # the part, for the docs and ``biped model info``
+    voltage: Positive  # V, the supply voltage the stall torque and no-load speed are given at
     stall_torque: Positive  # N·m at the output shaft, zero speed, full voltage
     no_load_speed: Positive  # rad/s at the output shaft, zero torque, full voltage
     gear_ratio: Positive
@@ -77,6 +79,16 @@ class ActuatorSpec(StrictModel):
     def back_emf_damping(self) -> float:
         """Slope of the torque-speed line, ``stall_torque / no_load_speed``, N·m·s/rad."""
         return self.stall_torque / self.no_load_speed
+
+    @property
+    def motor_constant(self) -> float:
+        """Torque (= back-EMF) constant at the output shaft, ``voltage / no_load_speed``, N·m/A."""
+        return self.voltage / self.no_load_speed
+
+    @property
+    def resistance(self) -> float:
+        """Winding resistance as seen through the gearbox, ``K·voltage / stall_torque``, Ω."""
+        return self.motor_constant * self.voltage / self.stall_torque
 
 
 class JointSpec(StrictModel):

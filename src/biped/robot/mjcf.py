@@ -4,18 +4,23 @@ Two mountings: ``planar`` (default) constrains the waist to the sagittal plane w
 like a lab boom; ``free`` gives a free-floating 3-D robot. Physics runs at ``simulation.timestep`` of the robot
 config with the ``implicitfast`` integrator.
 
-Each joint's servo (a geared DC motor, ``actuators`` in the robot config) is modelled by MuJoCo's own actuators, so
-that the whole servo runs inside ``mj_step``, its velocity terms integrated implicitly:
+Each joint's servo (a geared DC motor with its position controller, ``actuators`` in the robot config) is one of
+MuJoCo's ``dcmotor`` actuators, so that the whole servo runs inside ``mj_step``:
 
-- the **drive** (named after the joint): ``force = ctrl - kp·q - kd·qdot``, clamped to ± the stall torque. It is the
-  servo's PID with the position and velocity feedback inside MuJoCo (``biasprm = [0, -kp, -kd]``) and the
-  reference in ``ctrl = kp·q_ref + kd·qdot_ref + ki·∫e`` (:class:`biped.control.servo.JointServos`); with
-  ``kp = kd = 0`` it is a plain voltage (PWM) command in N·m of stall torque. The clamp is the voltage limit.
-- the **back-EMF** (``<joint>_back_emf``): ``force = -(stall/no_load_speed)·qdot``, no control input.
-- the joint's ``actuatorfrcrange`` of ± the stall torque bounds their sum: the current limit.
+- the **motor**: ``nominal = (voltage, stall torque, no-load speed)`` at the output shaft, from which MuJoCo derives
+  the motor constant ``K = voltage / no_load_speed`` and the resistance ``R = K·voltage / stall``; the back-EMF
+  ``K·qdot`` is part of the motor's electrical model;
+- the **controller** (the paper's Table II PID, in torque space): ``tau = kp·(q_ref - q) + kd·(qdot_ref - qdot) +
+  ki·x_I + tau_ff``, with the integral ``x_I`` of the position error in the actuator's activation and clamped to
+  ``± stall/ki`` (anti-windup: the integral alone never asks for more than the stall torque). The controller drives
+  the voltage ``v = (R/K)·tau + K·qdot`` (the back-EMF compensated, as a current-controlled servo driver does),
+  clamped to ± the supply voltage;
+- the **current limit**: ``saturation`` clamps the torque to ± the stall torque.
 
-Together: ``tau <= stall·(1 - qdot/no_load_speed)`` while driving (the DC-motor torque-speed line), ``|tau| <= stall``
-always, and no drive at all beyond the no-load speed. ``data.qfrc_actuator`` holds the motor torque on each joint.
+Together: the commanded torque is delivered exactly until ``tau <= stall·(1 - qdot/no_load_speed)`` (the DC-motor
+torque-speed line) or ``|tau| <= stall`` bounds it. The controls of each servo are ``(q_ref, qdot_ref, tau_ff)``
+(:func:`servo_ctrl_slices`); :func:`set_servo_gains` with zero gains makes it a torque (current) command.
+``data.qfrc_actuator`` holds the motor torque on each joint.
 """
 
 from __future__ import annotations
@@ -26,6 +31,8 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from biped.control.pid import PIDGains, load_gains
+from biped.errors import ConfigError
 from biped.robot import names
 from biped.robot.config import RobotConfig
 from biped.robot.geometry import AXIS, LINK_COLORS, LinkGeometry, leg_geometry, sole_offset, waist_geometry
@@ -63,18 +70,17 @@ def touch_zone(side: names.Side) -> str:
 def build_spec(
     robot: RobotConfig,
     mount: Mount = "planar",
-    kp: ArrayLike | None = None,
-    kd: ArrayLike | None = None,
     terrain: Terrain | None = None,
+    gains: PIDGains | None = None,
 ) -> mujoco.MjSpec:
-    """Assemble the robot, floor, actuators and sensors as an editable ``MjSpec``. ``kp``, ``kd`` (per joint, in
-    :data:`names.JOINT_NAMES` order) are the servos' position and velocity gains; None gives 0, a pure voltage
-    command (:func:`set_servo_gains` changes them on a compiled model). ``terrain``: the ground
+    """Assemble the robot, floor, actuators and sensors as an editable ``MjSpec``. ``gains``: the servos' PID
+    (None: the paper's Table II, ``configs/pid.yaml``; :func:`set_servo_gains` changes them on a compiled model, but a
+    joint built with ``ki = 0`` has no integral state to switch on later). ``terrain``: the ground
     (:mod:`biped.terrain`); None or flat is the paper's floor plane."""
     if mount not in MOUNTS:
         raise ValueError(f"mount must be one of {MOUNTS} (got {mount!r})")
-    kp_ = np.broadcast_to(np.zeros(names.N_JOINTS) if kp is None else np.asarray(kp, dtype=float), (names.N_JOINTS,))
-    kd_ = np.broadcast_to(np.zeros(names.N_JOINTS) if kd is None else np.asarray(kd, dtype=float), (names.N_JOINTS,))
+    g = load_gains().arrays() if gains is None else gains
+    kp_, ki_, kd_ = (np.broadcast_to(np.asarray(v, dtype=float), (names.N_JOINTS,)) for v in (g.kp, g.ki, g.kd))
     spec = mujoco.MjSpec()
     spec.modelname = f"{robot.name}_{mount}"
     spec.option.timestep = robot.simulation.timestep
@@ -155,8 +161,6 @@ def build_spec(
                 damping=spec_j.damping,
                 armature=servo.armature,
                 frictionloss=spec_j.frictionloss,
-                actfrclimited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                actfrcrange=[-servo.stall_torque, servo.stall_torque],
             )
             kind_color = link.name.split("_", 1)[1]
             _add_box(body, link, LINK_COLORS[kind_color])
@@ -173,24 +177,23 @@ def build_spec(
         )
 
     for i, joint_name in enumerate(names.JOINT_NAMES):
-        stall = robot.effort_limit[i]
+        servo = robot.actuator_of(names.joint_kind(joint_name))
         drive = spec.add_actuator(name=joint_name, target=joint_name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        drive.gaintype = mujoco.mjtGain.mjGAIN_FIXED
-        drive.gainprm[0] = 1.0
-        drive.biastype = mujoco.mjtBias.mjBIAS_AFFINE
-        drive.biasprm[:3] = [0.0, -kp_[i], -kd_[i]]
-        drive.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        drive.forcerange = [-stall, stall]
-    for i, joint_name in enumerate(names.JOINT_NAMES):
-        emf = spec.add_actuator(
-            name=names.back_emf_actuator(joint_name), target=joint_name, trntype=mujoco.mjtTrn.mjTRN_JOINT
+        drive.set_to_dcmotor(
+            motorconst=[0.0, 0.0],
+            resistance=0.0,
+            nominal=[servo.voltage, servo.stall_torque, servo.no_load_speed],
+            saturation=[servo.stall_torque, 0.0, 0.0],
+            controller=[
+                kp_[i],
+                ki_[i],
+                kd_[i] + servo.back_emf_damping,
+                0.0,
+                _integral_clamp(servo.stall_torque, ki_[i]),
+                servo.voltage,
+            ],
+            ctrlspec=SERVO_INPUTS,
         )
-        emf.gaintype = mujoco.mjtGain.mjGAIN_FIXED
-        emf.gainprm[0] = 0.0
-        emf.biastype = mujoco.mjtBias.mjBIAS_AFFINE
-        emf.biasprm[:3] = [0.0, 0.0, -robot.back_emf_damping[i]]
-        emf.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE  # gain 0: its ctrl does nothing
-
     S, Obj = mujoco.mjtSensor, mujoco.mjtObj
     for joint_name in names.JOINT_NAMES:
         spec.add_sensor(
@@ -225,20 +228,79 @@ def build_spec(
 def build_model(
     robot: RobotConfig,
     mount: Mount = "planar",
-    kp: ArrayLike | None = None,
-    kd: ArrayLike | None = None,
     terrain: Terrain | None = None,
+    gains: PIDGains | None = None,
 ) -> mujoco.MjModel:
-    """Compile the MuJoCo model (servo gains and terrain as in :func:`build_spec`)."""
-    model: mujoco.MjModel = build_spec(robot, mount, kp, kd, terrain).compile()
+    """Compile the MuJoCo model (terrain and servo gains as in :func:`build_spec`)."""
+    model: mujoco.MjModel = build_spec(robot, mount, terrain, gains).compile()
     return model
 
 
-def set_servo_gains(model: mujoco.MjModel, kp: ArrayLike, kd: ArrayLike) -> None:
-    """Set the servos' position and velocity gains of a compiled model (per joint, ``JOINT_NAMES`` order)."""
+#: The controls of each servo, in this order: position reference (rad), velocity reference (rad/s) and torque
+#: feed-forward (N·m).
+SERVO_INPUTS = (
+    int(mujoco.mjtCtrlInput.mjINPUT_POS) | int(mujoco.mjtCtrlInput.mjINPUT_VEL) | int(mujoco.mjtCtrlInput.mjINPUT_FF)
+)
+#: Where the dcmotor's controller gains and limits live: ``gainprm[4:8] = kp, ki, kd, Vmax``, ``dynprm[8] = Imax``.
+KP_PRM, KI_PRM, KD_PRM, VMAX_PRM, IMAX_PRM = 4, 5, 6, 7, 8
+
+
+#: The integral gain and clamp that switch off the integral of a servo built with one (see :func:`set_servo_gains`).
+_NO_INTEGRAL = 1e-300
+
+
+def _integral_clamp(stall: float, ki: float) -> float:
+    """The integral's clamp, rad·s: its own torque ``ki·x_I`` never exceeds the stall torque (0: none, when ki = 0)."""
+    return stall / ki if ki > 0 else 0.0
+
+
+def set_servo_gains(model: mujoco.MjModel, kp: ArrayLike, kd: ArrayLike, ki: ArrayLike | None = None) -> None:
+    """Set the servos' PID gains of a compiled model (per joint, ``JOINT_NAMES`` order; ``ki`` None keeps the
+    integral gain). All zero: the servo delivers its torque feed-forward, as a current-controlled motor.
+
+    MuJoCo keeps a servo's integral state only if it was built with ``ki > 0`` and then needs ``ki > 0``: a ``ki``
+    of 0 on such a servo is stored as :data:`_NO_INTEGRAL` with an integral clamp as small, whose torque
+    (their product) is 0 in floating point. ``ki > 0`` on a servo built without an integral is a :class:`ConfigError`.
+    """
     ids = servo_actuator_ids(model)
-    model.actuator_biasprm[ids, 1] = -np.broadcast_to(np.asarray(kp, dtype=float), ids.shape)
-    model.actuator_biasprm[ids, 2] = -np.broadcast_to(np.asarray(kd, dtype=float), ids.shape)
+    model.actuator_gainprm[ids, KP_PRM] = np.broadcast_to(np.asarray(kp, dtype=float), ids.shape)
+    model.actuator_gainprm[ids, KD_PRM] = np.broadcast_to(np.asarray(kd, dtype=float), ids.shape) + back_emf(model)
+    if ki is None:
+        return
+    ki_ = np.broadcast_to(np.asarray(ki, dtype=float), ids.shape)
+    has = model.actuator_actnum[ids] > 0
+    missing = (ki_ > 0) & ~has
+    if missing.any():
+        joint = names.JOINT_NAMES[int(np.argmax(missing))]
+        raise ConfigError(f"{joint}: ki > 0 needs a model built with ki > 0 (this one has no integral state)")
+    stall = model.actuator_forcerange[ids, 1]
+    for k, (i, g, has_i) in enumerate(zip(ids, ki_, has, strict=True)):
+        if g > 0:
+            model.actuator_gainprm[i, KI_PRM], model.actuator_dynprm[i, IMAX_PRM] = g, _integral_clamp(stall[k], g)
+        elif has_i:
+            model.actuator_gainprm[i, KI_PRM], model.actuator_dynprm[i, IMAX_PRM] = _NO_INTEGRAL, _NO_INTEGRAL
+        else:
+            model.actuator_gainprm[i, KI_PRM] = 0.0
+
+
+def back_emf(model: mujoco.MjModel) -> np.ndarray:
+    """Each servo's back-EMF slope ``K²/R``, N·m·s/rad: what its voltage-mode drive adds to the controller's kd."""
+    g = model.actuator_gainprm[servo_actuator_ids(model)]
+    out: np.ndarray = g[:, 1] ** 2 / g[:, 0]
+    return out
+
+
+def servo_gains(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The servos' PID gains ``(kp, ki, kd)`` of a compiled model, per joint (Table II's kd, without the back-EMF)."""
+    g = model.actuator_gainprm[servo_actuator_ids(model)]
+    return g[:, KP_PRM].copy(), g[:, KI_PRM].copy(), g[:, KD_PRM] - back_emf(model)
+
+
+def servo_ctrl_slices(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``ctrl`` indices of the servos' position references, velocity references and torque feed-forwards, each in
+    ``JOINT_NAMES`` order."""
+    adr = model.actuator_ctrladr[servo_actuator_ids(model)]
+    return adr, adr + 1, adr + 2
 
 
 def servo_actuator_ids(model: mujoco.MjModel) -> np.ndarray:
@@ -249,12 +311,11 @@ def servo_actuator_ids(model: mujoco.MjModel) -> np.ndarray:
 def to_mjcf(
     robot: RobotConfig,
     mount: Mount = "planar",
-    kp: ArrayLike | None = None,
-    kd: ArrayLike | None = None,
     terrain: Terrain | None = None,
+    gains: PIDGains | None = None,
 ) -> str:
     """The model as MJCF XML text."""
-    spec = build_spec(robot, mount, kp, kd, terrain)
+    spec = build_spec(robot, mount, terrain, gains)
     spec.compile()
     xml: str = spec.to_xml()
     return xml

@@ -30,6 +30,14 @@ def joint_name(side: Side, kind: JointKind) -> str:
     return f"{side}_{kind}"
 
 
+def joint_kind(joint: str) -> JointKind:
+    """The kind of a joint by its full name: ``left_knee`` -> ``knee``."""
+    kind = joint.split("_", 1)[1]
+    if kind not in JOINT_KINDS:
+        raise ValueError(f"unknown joint {joint!r}")
+    return kind
+
+
 #: Actuated joints in the canonical order used by every array in the project (qpos, actions, gains, metrics).
 JOINT_NAMES: Final[tuple[str, ...]] = tuple(joint_name(s, k) for s in SIDES for k in JOINT_KINDS)
 N_JOINTS: Final = len(JOINT_NAMES)
@@ -57,16 +65,9 @@ def touch_sensor(side: Side) -> str:
 
 
 LINK_NAMES: Final[tuple[str, ...]] = (WAIST, *(link_name(s, k) for s in SIDES for k in JOINT_KINDS))
-#: Each joint's servo is two MuJoCo actuators: the drive (PID output, named after the joint) and its motor's back-EMF.
+#: Each joint's servo is one MuJoCo ``dcmotor`` actuator (motor and PID controller), named after the joint.
 SERVO_ACTUATORS: Final[tuple[str, ...]] = JOINT_NAMES
-
-
-def back_emf_actuator(joint: str) -> str:
-    return f"{joint}_back_emf"
-
-
-BACK_EMF_ACTUATORS: Final[tuple[str, ...]] = tuple(back_emf_actuator(j) for j in JOINT_NAMES)
-ACTUATOR_NAMES: Final[tuple[str, ...]] = SERVO_ACTUATORS + BACK_EMF_ACTUATORS
+ACTUATOR_NAMES: Final[tuple[str, ...]] = SERVO_ACTUATORS
 
 
 def joint_pos_sensor(joint: str) -> str:

@@ -11,9 +11,9 @@ are given 1). Robot links collide only with the floor, as in MuJoCo.
 :class:`BulletSimulator` has the accessors of :class:`~biped.sim.simulator.Simulator` that the spline walk, the
 environments and :class:`~biped.sim.trajectory.TrajectoryRecorder` read, with the same names, frames and units, so
 they run on either engine unchanged. :class:`BulletServos` is :class:`~biped.control.servo.JointServos` for this
-engine: the same PID (Table II gains, back-EMF feed-forward, the same integral with anti-windup) and the same
-servo (drive clamped to the stall torque, back-EMF, current limit), evaluated at every 1-kHz physics step in Python
-and applied as joint torques.
+engine: the law of MuJoCo's ``dcmotor`` servo (Table II PID in torque space, the integral clamped, the back-EMF
+compensated by the driver, supply voltage and current limits), evaluated at every 1-kHz physics step in Python and
+applied as joint torques.
 
 Where the engines differ by construction (docs/sim2sim.md measures what it does to the walk):
 
@@ -50,7 +50,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from biped.control.pid import PIDGains
-from biped.control.servo import SubstepHook, advance_integral, reference_drive
+from biped.control.servo import SubstepHook
 from biped.errors import ConfigError
 from biped.robot import names
 from biped.robot.config import RobotConfig
@@ -476,22 +476,24 @@ class BulletSimulator:
 
 
 class BulletServos:
-    """The six servos of a :class:`BulletSimulator`: :class:`~biped.control.servo.JointServos`' PID and servo,
-    one torque per physics step, with the velocity terms integrated semi-implicitly (the module's docstring)."""
+    """The six servos of a :class:`BulletSimulator`: the law of MuJoCo's ``dcmotor`` servo
+    (:mod:`biped.robot.mjcf`), one torque per physics step, with the velocity terms integrated semi-implicitly (the
+    module's docstring): ``tau = kp·e + kd·ė + ki·x_I + tau_ff``, delivered until the supply voltage
+    (``tau <= stall - b·qdot``, ``b = stall/no_load_speed``) or the current limit (``|tau| <= stall``) bounds it; the
+    integral ``x_I`` of the position error is clamped to ``± stall/ki`` and, as MuJoCo's activation with ``actearly``,
+    taken after this step's update."""
 
-    def __init__(self, sim: BulletSimulator, gains: PIDGains, back_emf_compensation: bool = True) -> None:
+    def __init__(self, sim: BulletSimulator, gains: PIDGains) -> None:
         self.sim = sim
         robot = sim.robot
         self.limit = robot.effort_limit
         self.back_emf = robot.back_emf_damping
-        self.velocity_ff = self.back_emf if back_emf_compensation else np.zeros(names.N_JOINTS)
         self.integral = np.zeros(names.N_JOINTS)
         self.gains = gains
         self.set_gains(gains)
 
     def set_gains(self, gains: PIDGains) -> None:
         self.gains = gains
-        self._damping = gains.kd + self.back_emf  # the servo torque's slope against joint velocity
         self._i_max = gains.integral_limit(self.limit)
 
     def reset(self) -> None:
@@ -503,12 +505,18 @@ class BulletServos:
         g, sim, h = self.gains, self.sim, TIMESTEP
         q_all, qd_all = sim._dofs()
         q, qd = q_all[3:], qd_all[3:]
-        ctrl = reference_drive(g, self.velocity_ff, self.integral, q_ref, qd_ref, ff)
+        self.integral = np.clip(self.integral + h * (q_ref - q), -self._i_max, self._i_max)
+        ctrl = g.kp * q_ref + g.ki * self.integral
+        if qd_ref is not None:
+            ctrl = ctrl + (g.kd + self.back_emf) * qd_ref
+        if ff is not None:
+            ctrl = ctrl + ff
         # This step's accelerations with the velocity terms taken at the end of the step, the feet that touch the
         # floor held: (M + h·D) q̈ = τ₀ − c + Jᵀλ, J q̈ = 0 (the module's docstring).
-        tau0 = ctrl - g.kp * q - self._damping * qd  # drive plus back-EMF at the current velocity, unclamped
+        kd = g.kd + self.back_emf  # the voltage-mode drive: the back-EMF acts on the velocity error (mjcf)
+        tau0 = ctrl - g.kp * q - kd * qd  # the commanded torque at the current velocity, unclamped
         mass, bias = sim.dynamics()
-        mass[3:, 3:] += np.diag(h * self._damping)
+        mass[3:, 3:] += np.diag(h * kd)
         rhs = -bias
         rhs[3:] += tau0
         jac = sim.support_jacobian()
@@ -521,16 +529,11 @@ class BulletServos:
         except np.linalg.LinAlgError:  # redundant support rows (both feet flat and held): least squares
             qdd = np.linalg.lstsq(kkt, b, rcond=None)[0][3:n]
         qd_next = qd + h * qdd
-        drive = np.clip(ctrl - g.kp * q - g.kd * qd_next, -self.limit, self.limit)
-        sim.apply_torques(np.clip(drive - self.back_emf * qd_next, -self.limit, self.limit))
-        e0 = q_ref - q
+        tau = ctrl - g.kp * q - kd * qd_next
+        emf = self.back_emf * qd_next  # the supply voltage bounds the torque plus the back-EMF it must overcome
+        torque = np.clip(np.clip(tau + emf, -self.limit, self.limit) - emf, -self.limit, self.limit)
+        sim.apply_torques(torque)
         sim.advance(1)
-        e1 = q_ref - sim.joint_pos()
-        ed1 = -sim.joint_vel() if qd_ref is None else qd_ref - sim.joint_vel()
-        u_pd = g.kp * e1 + g.kd * ed1
-        if ff is not None:
-            u_pd = u_pd + ff
-        self.integral = advance_integral(self.integral, e0, e1, u_pd, h, g.ki, self.limit, self._i_max)
 
     def track(
         self,

@@ -76,7 +76,9 @@ class Servos(Protocol):
     """The joints' PID of an engine (:class:`~biped.control.servo.JointServos` documents each)."""
 
     gains: PIDGains
-    integral: NDArray[np.float64]
+
+    @property
+    def integral(self) -> NDArray[np.float64]: ...
 
     def set_gains(self, gains: PIDGains) -> None: ...
     def reset(self) -> None: ...
@@ -109,7 +111,7 @@ def make_physics(
     from biped.control.servo import JointServos
     from biped.sim.simulator import Simulator
 
-    sim = Simulator(robot, mount, terrain=terrain)
+    sim = Simulator(robot, mount, terrain=terrain, gains=gains)
     return sim, JointServos(sim, gains)
 
 

@@ -12,9 +12,17 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from biped.control.pid import PIDGains
 from biped.robot import names
 from biped.robot.config import RobotConfig
-from biped.robot.mjcf import Mount, build_model, joint_dof_indices, joint_qpos_indices, servo_actuator_ids
+from biped.robot.mjcf import (
+    Mount,
+    build_model,
+    joint_dof_indices,
+    joint_qpos_indices,
+    servo_actuator_ids,
+    servo_ctrl_slices,
+)
 from biped.terrain.build import PATCH_PREFIX, is_ground
 from biped.terrain.spec import FLAT, Terrain
 
@@ -73,12 +81,13 @@ class Simulator:
         mount: Mount = "planar",
         model: mujoco.MjModel | None = None,
         terrain: Terrain | None = None,
+        gains: PIDGains | None = None,
     ) -> None:
         self.robot = robot
         self.mount: Mount = mount
         #: The ground (:mod:`biped.terrain`): the fall test measures the waist height above it.
         self.terrain: Terrain = FLAT if terrain is None else terrain
-        self.model = build_model(robot, mount, terrain=self.terrain) if model is None else model
+        self.model = build_model(robot, mount, self.terrain, gains) if model is None else model
         self.data = mujoco.MjData(self.model)
         self._bind_views()
         self.qadr = _as_slice(joint_qpos_indices(self.model))
@@ -93,6 +102,7 @@ class Simulator:
         self._is_ground[self.ground_ids] = True
         self._flat = self.terrain.is_flat
         self.servo_ids = _as_slice(servo_actuator_ids(self.model))
+        self._servo_ff = servo_ctrl_slices(self.model)[2]
         self.foot_geom_ids = np.array([self.model.geom(f"{names.foot_name(s)}_geom").id for s in names.SIDES])
         self.sole_site_ids = np.array([self.model.site(names.sole_site(s)).id for s in names.SIDES])
         #: Geoms whose contact with the ground is a fall: all but the ground and the feet.
@@ -358,10 +368,10 @@ class Simulator:
         self.data.qfrc_actuator[:] = last
 
     def step(self, command: ArrayLike, n: int = 1) -> None:
-        """Hold the joints' drive commands (``ctrl`` of the drive actuators, N·m; with zero servo gains, as after
-        :meth:`reset` on a fresh model, a voltage command in units of stall torque) for ``n`` physics steps.
-        :class:`biped.control.servo.JointServos` drives them as position servos instead."""
-        self.data.ctrl[self.servo_ids] = command
+        """Hold the servos' torque feed-forwards (N·m) for ``n`` physics steps: with zero servo gains
+        (:func:`~biped.robot.mjcf.set_servo_gains`), a torque command that the motor delivers within its limits.
+        :class:`biped.control.servo.JointServos` drives the servos as position servos instead."""
+        self.data.ctrl[self._servo_ff] = command
         self.advance(n)
 
     def advance(self, n: int = 1) -> None:
