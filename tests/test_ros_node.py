@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from biped.robot.config import load_robot
 from biped.robot.names import JOINT_NAMES
 
 rospy = pytest.importorskip("rospy", reason="Debian ROS 1 (python3-rospy) not importable")
@@ -289,11 +290,12 @@ def test_gain_change_through_dynamic_reconfigure(sim: Listener) -> None:
         assert rospy.get_param("/biped_sim/hip_kp") == 7.0
         t = sim.now
         sim.wait_sim(t + 0.5)
-        # pure P with kp = 7 on the hips, holding (qd_ref = 0): effort = 7 (q_ref - q) (the servo's driver cancels the
-        # back-EMF), from the next published state on (the torque is of the step before the published state)
+        # pure P with kp = 7 on the hips, holding (qd_ref = 0): effort = 7 (q_ref - q) - b qd with b the motor's
+        # back-EMF slope, from the next published state on (the torque is of the step before the published state)
+        b = load_robot().back_emf_damping
         checked, hips = 0, [0, 3]
         for s in sim.between(t + 0.1, t + 0.5):
-            expected = 7.0 * (sim.ref(s.t) - s.q)
+            expected = 7.0 * (sim.ref(s.t) - s.q) - b * s.qd
             np.testing.assert_allclose(s.effort[hips], expected[hips], atol=1e-4)
             checked += 1
         assert checked > 20

@@ -166,16 +166,17 @@ def test_core_rejects_and_holds(core: SimCore, label: str, cmd: JointTrajectoryC
 
 
 def test_core_uses_new_gains(core: SimCore) -> None:
-    """With ki = kd = 0 the motor torque is exactly kp times the error of the step's start state (the servo's driver
-    compensates the back-EMF)."""
+    """With ki = kd = 0 the motor torque is exactly kp times the error of the step's start state, plus the back-EMF
+    of the start velocity less its feed-forward cancellation at the reference velocity."""
     g = load_gains().model_dump()
     g["hip"] = {"kp": 7.0, "ki": 0.0, "kd": 0.0}
     core.set_gains(GainsConfig.model_validate(g))
-    q_before = core.sim.joint_pos()
-    ref, _ = core.reference.sample(core.time)
+    q_before, qd_before = core.sim.joint_pos(), core.sim.joint_vel()
+    ref, qd_ref = core.reference.sample(core.time)
     core.step(1)
     tau = core.sim.joint_torque()
-    expected = 7.0 * (ref - q_before)
+    b = core.robot.back_emf_damping
+    expected = 7.0 * (ref - q_before) + b * (qd_ref - qd_before)
     np.testing.assert_allclose(tau[[0, 3]], expected[[0, 3]], rtol=1e-12, atol=1e-12)
 
 
