@@ -72,6 +72,7 @@ pytest: install
 test: lint typecheck pytest
 
 bench: install
+	$(BIN)/python benchmarks/bench_batch.py
 	$(BIN)/python benchmarks/bench_env.py
 	$(BIN)/python benchmarks/bench_train.py
 	$(BIN)/python benchmarks/bench_servo.py

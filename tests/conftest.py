@@ -68,11 +68,3 @@ def write_metrics(path: Path, episodes: list[dict[str, Any]]) -> str:
     """A ``biped eval`` metrics file holding only these ``per_episode`` records; its path."""
     path.write_text(json.dumps({"per_episode": episodes}))
     return str(path)
-
-
-#: The learned policies in ``models/`` were trained on the servo physics (MuJoCo 3.3.7, the ``general`` drive with a
-#: back-EMF actuator); on the dcmotor physics they no longer walk as their figures say (docs/RESULTS.md "Physics").
-#: Strict: a test marked with it fails as soon as the policies it runs meet it again (retrained), so the mark goes.
-OLD_PHYSICS_POLICY = pytest.mark.xfail(
-    strict=True, reason="models/ were trained on the servo physics and fall on the dcmotor physics until retrained"
-)

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from biped.paths import MODELS_DIR
-from conftest import BENCHMARKS, OLD_PHYSICS_POLICY, load_benchmark
+from conftest import BENCHMARKS, load_benchmark
 
 SCRIPT = BENCHMARKS / "push_teacher.py"
 WALK = str(MODELS_DIR / "walk.zip")
@@ -26,7 +26,6 @@ def teacher() -> ModuleType:
     return load_benchmark("push_teacher")
 
 
-@OLD_PHYSICS_POLICY
 def test_anchors_hold_the_policys_own_actions_and_distilling_on_them_changes_nothing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

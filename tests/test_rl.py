@@ -21,7 +21,6 @@ from biped.rl.curves import learning_curve, plot_learning_curve, read_curve_csv,
 from biped.rl.evaluate import evaluate
 from biped.rl.train import RunDirError, best_model_in, resume, train
 from biped.robot.config import load_robot
-from conftest import OLD_PHYSICS_POLICY
 
 TINY = {
     "timesteps": 300,
@@ -239,7 +238,33 @@ def test_eq4_return_of_a_trajectory_matches_the_env(tmp_path: Path) -> None:
     assert ret == pytest.approx(ep.ret, rel=1e-6, abs=1e-6)
 
 
-@OLD_PHYSICS_POLICY
+def test_weights_that_cannot_be_read_are_an_error_not_a_fresh_policy(tmp_path: Path) -> None:
+    """SB3 only warns when a pickled entry of a zip cannot be read, and SBX then builds an untrained policy: loading
+    must refuse instead (an SBX zip of another JAX release reads so: a pickle whose objects no longer construct)."""
+    import base64
+    import pickle
+    import zipfile
+
+    class Stale:
+        def __reduce__(self) -> tuple[type, tuple[int, int, int]]:
+            return (int, (1, 2, 3))  # int() takes at most 2 arguments: a TypeError when unpickled
+
+    from biped.paths import MODELS_DIR
+
+    bad = tmp_path / "unreadable.zip"
+    with zipfile.ZipFile(MODELS_DIR / "walk.zip") as zin, zipfile.ZipFile(bad, "w") as zout:
+        for item in zin.infolist():
+            raw = zin.read(item)
+            if item.filename == "data":
+                data = json.loads(raw)
+                data["policy"][":serialized:"] = base64.b64encode(pickle.dumps(Stale())).decode()
+                raw = json.dumps(data).encode()
+            zout.writestr(item, raw)
+    with pytest.raises(ModelFileError, match=r"unreadable\.zip: cannot read its policy"):
+        load_policy(bad)
+    load_policy(MODELS_DIR / "walk.zip")  # the shipped file reads
+
+
 def test_the_shipped_policy_loads_and_stands_up_to_its_first_seconds() -> None:
     from biped.cli.evaluate import DEFAULT_MODEL
 

@@ -12,7 +12,6 @@ import pytest
 from biped.paths import MODELS_DIR
 from biped.robustness.conditions import FAMILIES, NOMINAL, grid
 from biped.robustness.report import breaking_levels
-from conftest import OLD_PHYSICS_POLICY
 from test_cli_rl import assert_one_line_error, run_cli
 
 
@@ -31,7 +30,6 @@ def test_the_default_grid_has_six_families_or_more_of_three_levels() -> None:
     }
 
 
-@OLD_PHYSICS_POLICY
 def test_a_small_suite_writes_its_table_and_repeats_it_with_the_same_seed(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -20,8 +20,6 @@ pytest.importorskip("rospy", reason="Debian ROS 1 (python3-rospy) not importable
 pytestmark = pytest.mark.ros
 from rosbags.highlevel import AnyReader  # noqa: E402
 
-from conftest import OLD_PHYSICS_POLICY  # noqa: E402
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -32,7 +30,6 @@ def free_port() -> int:
 
 
 @pytest.mark.skipif(shutil.which("roslaunch") is None or not Path("/usr/lib/rosbag/record").exists(), reason="no ROS")
-@OLD_PHYSICS_POLICY
 def test_the_policy_walks_the_robot_over_ros(tmp_path: Path) -> None:
     port, bag = free_port(), tmp_path / "walk.bag"
     env = {

@@ -24,7 +24,6 @@ from biped.robot.mjcf import to_mjcf
 from biped.sim.simulator import Simulator
 from biped.terrain import FLAT, Patches, Rough, Slope, Stairs, parse_terrain
 from biped.terrain.spec import LENGTH, START
-from conftest import OLD_PHYSICS_POLICY
 from test_cli_rl import assert_one_line_error, run_cli
 
 
@@ -150,7 +149,6 @@ def test_a_payload_adds_its_mass_and_moves_the_com_sensor(robot: RobotConfig) ->
     np.testing.assert_allclose(sim.com_pos(), (m[:, None] * x).sum(0) / m.sum(), atol=1e-12)
 
 
-@OLD_PHYSICS_POLICY
 def test_biped_eval_runs_a_policy_on_a_terrain(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from biped.paths import MODELS_DIR
 

@@ -7,7 +7,7 @@ import copy
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pytest
@@ -375,8 +375,10 @@ def test_walk_env_id_comes_from_the_task_block() -> None:
 def walk_config(tmp_path: Path, **task: Any) -> Path:
     """A tiny PPO run of the walking task: 4-s episodes, two command levels."""
     data = yaml.safe_load((Path(__file__).parents[1] / "configs" / "walk.yaml").read_text())
+    mirrored = dict(task.get("action", {})).get("mirror", "none") != "none"
+    vec_env = "dummy" if "recovery" in task or mirrored else data["vec_env"]  # what the batch does not run
     data.update(
-        {"n_envs": 2, "vec_env": "dummy", "timesteps": 128, "checkpoint_freq": 64, "eval_freq": 64, "eval_episodes": 1}
+        {"n_envs": 2, "vec_env": vec_env, "timesteps": 128, "checkpoint_freq": 64, "eval_freq": 64, "eval_episodes": 1}
     )
     data["env"]["episode_duration"] = SHORT
     data["env"]["task"]["command"] = FEW_LEVELS
@@ -387,6 +389,26 @@ def walk_config(tmp_path: Path, **task: Any) -> Path:
     path = tmp_path / "walk.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
+
+
+def test_the_same_command_and_seed_train_the_same_weights(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The shipped config's batched envs and SBX's PPO: two runs of one command give equal weights."""
+    import jax
+
+    from biped.rl.algos import load_policy
+
+    config = walk_config(tmp_path)
+    assert yaml.safe_load(config.read_text())["vec_env"] == "batch"
+    params = []
+    for name in ("a", "b"):
+        code, _, err = run_cli(
+            ["train", "--config", str(config), "--out", str(tmp_path / name), "--no-progress"], capsys
+        )
+        assert code == 0, err
+        model, _ = load_policy(tmp_path / name / "final_model.zip")
+        params.append([np.asarray(x) for x in jax.tree_util.tree_leaves(cast(Any, model.policy).actor_state.params)])
+    for a, b in zip(*params, strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_walking_task_trains_saves_resumes_and_evaluates(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

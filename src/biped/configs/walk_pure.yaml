@@ -4,7 +4,7 @@
 algo: ppo
 backend: sbx
 n_envs: 16
-vec_env: dummy
+vec_env: batch                # the envs as one MuJoCo batch on every core (biped.envs.walk_batch)
 timesteps: 2000000
 seed: 0
 env:

@@ -7,7 +7,7 @@ init_from: walk.zip
 algo: ppo
 backend: sbx
 n_envs: 16
-vec_env: dummy
+vec_env: batch                # the envs as one MuJoCo batch on every core (biped.envs.walk_batch)
 timesteps: 3000000
 seed: 0
 env:

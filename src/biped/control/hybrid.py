@@ -131,7 +131,8 @@ class HybridController:
         rates = np.full(n, rate)
         rates[:d] = self.rate
         # reference time at the start of each physics step; with rate 1 these are exact integers (no interpolation)
-        pos = self.rf + np.concatenate(([0.0], np.cumsum(rates[:-1])))
+        steps = np.cumsum(rates)  # sequential sums (the batched task sums in the same order)
+        pos = self.rf + np.concatenate(([0.0], steps[:-1]))
         whole = np.floor(pos)
         frac = (pos - whole)[:, None]
         last = len(g.q) - 1
@@ -139,7 +140,7 @@ class HybridController:
         k1 = np.minimum(k0 + 1, last)
         q = g.q[k0] + frac * (g.q[k1] - g.q[k0])
         qd = rates[:, None] * (g.qd[k0] + frac * (g.qd[k1] - g.qd[k0]))
-        end = self.rf + float(rates.sum())
+        end = self.rf + float(steps[-1])
         self.rk, self.rf = self.rk + math.floor(end), end - math.floor(end)
         self.rate = rate
         return np.minimum(np.maximum(q + offsets, self.q_lower), self.q_upper), qd

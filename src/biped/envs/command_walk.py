@@ -7,6 +7,7 @@ fall test and rendering and changes what a controller is asked for and what it s
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,7 @@ from biped.envs.perturbations import (
     MassScaler,
     MotorStrength,
     NominalOnly,
+    Push,
     PushApplier,
     draw_pushes,
 )
@@ -39,6 +41,33 @@ from biped.terrain.spec import Terrain
 
 #: Last push start before the reference walk's stop, s (a push during the stop tests the stop, not the walk).
 PUSH_MARGIN = 1.0
+
+
+@dataclass(frozen=True)
+class EpisodeDraw:
+    """One episode's command and randomization (:meth:`BipedCommandWalkEnv.draw_episode`)."""
+
+    command: float  # m/s
+    friction: float
+    mass_scale: NDArray[np.float64]  # per link (LINK_NAMES order)
+    motor_strength: NDArray[np.float64]  # per joint
+    payload_kg: float
+    incline_deg: float
+    latency_steps: int  # physics steps the previous action is held into a control step
+    pushes: tuple[Push, ...]
+
+    def report(self, dt: float) -> dict[str, Any]:
+        """The draws as ``info["randomization"]`` reports them."""
+        return {
+            "command_mps": self.command,
+            "friction": self.friction,
+            "mass_scale": self.mass_scale.tolist(),
+            "payload_kg": self.payload_kg,
+            "incline_deg": self.incline_deg,
+            "motor_strength": self.motor_strength.tolist(),
+            "latency_s": self.latency_steps * dt,
+            "pushes": [(p.t0, p.impulse) for p in self.pushes],
+        }
 
 
 def command_levels(low: float, high: float, levels: int, default: float) -> tuple[float, ...]:
@@ -225,47 +254,51 @@ class BipedCommandWalkEnv(BipedWalkEnv):
                 read[name] = read[name] + rng.normal(0.0, sd, read[name].shape)
         return self.controller.observation(Readings(**read))
 
-    # ------------------------------------------------------------------ gym API
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        """``options={"speed": v}`` fixes this episode's command (any value the fast gait covers)."""
-        super(BipedWalkEnv, self).reset(seed=seed)
-        rng, r = self.np_random, self.task.randomization
-        speed = None if options is None else options.get("speed")
-        self.command = float(self.speeds[int(rng.integers(len(self.speeds)))] if speed is None else speed)
-        self.gait = self.gait_for(self.command)
-        self.friction = self.friction_range.sample(rng)
-        self.sim.set_friction(self.friction)
+    # ------------------------------------------------------------------ episodes
+    def draw_episode(self, rng: np.random.Generator, speed: float | None = None) -> EpisodeDraw:
+        """This episode's command and randomization, drawn from ``rng`` in a fixed order (the batched task draws
+        each of its envs' episodes with this too: the same seed gives the same episode). ``speed`` fixes the
+        command."""
+        r = self.task.randomization
+        command = float(self.speeds[int(rng.integers(len(self.speeds)))] if speed is None else speed)
+        gait = self.gait_for(command)
+        friction = self.friction_range.sample(rng)
         mass = rng.uniform(r.mass_scale.low, r.mass_scale.high, len(self.masses.ids))
         motor = rng.uniform(r.motor_strength.low, r.motor_strength.high, names.N_JOINTS)
         # drawn only from a range (so that a task without them keeps every other draw of a seed as it was)
         payload, incline = (
             float(rng.uniform(v.low, v.high)) if v.high > v.low else v.low for v in (r.payload, r.incline)
         )
-        self.masses.apply(mass, payload)
-        self.motors.apply(motor, self.servos.gains)
-        self.incline.apply(incline)
         latency = float(rng.uniform(r.latency.low, r.latency.high))
-        self._latency_steps = min(self.frame_skip, round(latency / self.sim.dt))
-        t0, t1 = self.gait.t_start, self.gait.t_stop - PUSH_MARGIN
+        t0, t1 = gait.t_start, gait.t_stop - PUSH_MARGIN
         if t1 <= t0:  # a walk too short for the margin: anywhere in its walking phase
-            t1 = self.gait.t_stop
+            t1 = gait.t_stop
         pushes = draw_pushes(
             rng, r.push.per_episode, (t0, t1), (r.push.impulse.low, r.push.impulse.high), r.push.duration
         )
-        self.pusher.reset(pushes)
-        self._randomization = {
-            "command_mps": self.command,
-            "friction": self.friction,
-            "mass_scale": mass.tolist(),
-            "payload_kg": payload,
-            "incline_deg": incline,
-            "motor_strength": motor.tolist(),
-            "latency_s": self._latency_steps * self.sim.dt,
-            "pushes": [(p.t0, p.impulse) for p in pushes],
-        }
+        return EpisodeDraw(
+            command, friction, mass, motor, payload, incline, min(self.frame_skip, round(latency / self.sim.dt)), pushes
+        )
 
+    # ------------------------------------------------------------------ gym API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """``options={"speed": v}`` fixes this episode's command (any value the fast gait covers)."""
+        super(BipedWalkEnv, self).reset(seed=seed)
+        speed = None if options is None else options.get("speed")
+        draw = self.draw_episode(self.np_random, speed)
+        self.command = draw.command
+        self.gait = self.gait_for(self.command)
+        self.friction = draw.friction
+        self.sim.set_friction(self.friction)
+        self.masses.apply(draw.mass_scale, draw.payload_kg)
+        self.motors.apply(draw.motor_strength, self.servos.gains)
+        self.incline.apply(draw.incline_deg)
+        self._latency_steps = draw.latency_steps
+        self.pusher.reset(draw.pushes)
+        self._randomization = draw.report(self.sim.dt)
+        rng = self.np_random
         q0 = self.gait.q[0]
         if self.reset_noise_scale > 0:
             q0 = q0 + rng.uniform(-self.reset_noise_scale, self.reset_noise_scale, names.N_JOINTS)

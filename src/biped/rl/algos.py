@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import signal
+import warnings
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -73,10 +75,20 @@ def make_vec_env(
     """``n_envs`` copies of the env; env ``i`` is seeded ``seed + i`` at its first reset. ``kind``: ``dummy``, all
     stepped in this process one after the other (SB3's ``DummyVecEnv``); ``subproc``, each in its own subprocess
     over pipes (SB3's ``SubprocVecEnv``); ``shm``, split over the cores and stepped in parallel through shared
-    memory (:class:`biped.rl.vec_env.SharedMemoryVecEnv`). ``benchmarks/bench_env.py`` measures the three."""
+    memory (:class:`biped.rl.vec_env.SharedMemoryVecEnv`); ``batch``, the walking task's envs as one MuJoCo batch
+    (:class:`biped.envs.walk_batch.BatchedCommandWalk`). ``benchmarks/bench_env.py`` measures them."""
+    vec: VecEnv
+    if kind == "batch":
+        if "task" not in env_kwargs:
+            raise ConfigError("vec_env: batch runs the walking task (a config with env.task; use vec_env: dummy)")
+        from biped.envs.walk_batch import BatchedCommandWalk
+
+        vec = BatchedCommandWalk(env_kwargs, n_envs)
+        if seed is not None:
+            vec.seed(seed)
+        return vec
     factory = make_env if kind == "dummy" else _worker_env
     fns: list[Callable[[], gym.Env[Any, Any]]] = [partial(factory, env_kwargs) for _ in range(n_envs)]
-    vec: VecEnv
     if kind == "shm":
         from biped.rl.vec_env import SharedMemoryVecEnv
 
@@ -350,7 +362,17 @@ def load_policy(path: str | Path, env: VecEnv | None = None) -> tuple[BaseAlgori
     with."""
     info = read_model_info(path)
     try:
-        model = algo_classes(info.backend)[info.algo].load(path, env=env, device="cpu")
-    except (ValueError, KeyError, RuntimeError) as err:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            model = algo_classes(info.backend)[info.algo].load(path, env=env, device="cpu")
+    except (ValueError, KeyError, RuntimeError, pickle.UnpicklingError) as err:
         raise ModelFileError(f"{path}: cannot load the model ({err})") from None
+    # SB3 only warns when a pickled entry cannot be read, and SBX then builds a fresh, untrained policy in its place
+    # (the network weights of an SBX zip are pickled JAX objects, which another JAX release may not read)
+    lost = [m for m in map(str, (w.message for w in caught)) if m.startswith("Could not deserialize object")]
+    if lost:
+        what = ", ".join(sorted({m.split()[4].rstrip(".") for m in lost}))
+        raise ModelFileError(f"{path}: cannot read its {what} (saved with another release of the learner or JAX)")
+    for w in caught:
+        warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     return model, info.env_kwargs

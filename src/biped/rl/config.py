@@ -27,7 +27,7 @@ ON_POLICY: tuple[Algo, ...] = ("ppo",)
 #: ``sb3``: Stable-Baselines3 (PyTorch); ``sbx``: SBX, the same algorithms in JAX (faster on CPU).
 Backend = Literal["sb3", "sbx"]
 #: How n_envs envs are stepped (``biped.rl.algos.make_vec_env``).
-VecEnvKind = Literal["dummy", "subproc", "shm"]
+VecEnvKind = Literal["dummy", "subproc", "shm", "batch"]
 BACKENDS: tuple[Backend, ...] = ("sb3", "sbx")
 #: Most environments one run may step in parallel.
 MAX_ENVS = 64
@@ -195,7 +195,9 @@ class TrainConfig(StrictModel):
     algo: Algo = "ddpg"
     backend: Backend = "sb3"  # sb3 (PyTorch) or sbx (JAX): same algorithm, same hyperparameters
     n_envs: Annotated[int, Field(ge=1, le=MAX_ENVS)] = 1  # envs stepped per vector step (batched)
-    vec_env: VecEnvKind = "dummy"  # dummy: one after the other here; subproc: SB3's, pipes; shm: parallel on the cores
+    # dummy: one after the other here; subproc: SB3's, pipes; shm: parallel on the cores; batch: the walking task's
+    # envs as one MuJoCo batch, stepped in C on every core (biped.envs.walk_batch)
+    vec_env: VecEnvKind = "dummy"
     timesteps: PosInt = 1_000_000  # total environment steps, summed over the envs (paper: 1M)
     seed: Annotated[int, Field(ge=0)] = 0  # env i is seeded seed + i
     env: EnvConfig = EnvConfig()

@@ -222,6 +222,18 @@ def build_spec(
         spec.add_sensor(
             name=names.touch_sensor(side), type=S.mjSENS_TOUCH, objtype=Obj.mjOBJ_SITE, objname=touch_zone(side)
         )
+    # A fall: the number of contacts of each link but the feet with the ground (any geom of the world body).
+    found = int(mujoco.mjtConDataField.mjCONDATA_FOUND)
+    for body in names.NON_FOOT_LINKS:
+        spec.add_sensor(
+            name=names.ground_contact_sensor(body),
+            type=S.mjSENS_CONTACT,
+            objtype=Obj.mjOBJ_BODY,
+            objname="world",
+            reftype=Obj.mjOBJ_BODY,
+            refname=body,
+            intprm=[1 << found, 0, 1],
+        )
     return spec
 
 

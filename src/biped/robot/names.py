@@ -78,6 +78,14 @@ def joint_vel_sensor(joint: str) -> str:
     return f"{joint}_vel"
 
 
+def ground_contact_sensor(link: str) -> str:
+    """The contact sensor that counts a link's contacts with the ground (every link but the feet: a fall)."""
+    return f"{link}_ground_contact"
+
+
+#: The links whose touching the ground is a fall: all but the feet.
+NON_FOOT_LINKS: Final[tuple[str, ...]] = tuple(n for n in LINK_NAMES if not n.endswith("_foot"))
+
 IMU_QUAT: Final = "imu_quat"
 IMU_GYRO: Final = "imu_gyro"
 IMU_ACCEL: Final = "imu_accel"

@@ -26,7 +26,7 @@ from biped.robot.mjcf import (
 from biped.terrain.build import PATCH_PREFIX, is_ground
 from biped.terrain.spec import FLAT, Terrain
 
-_BLOW_UP_WARNINGS = [
+BLOW_UP_WARNINGS = [
     int(mujoco.mjtWarning.mjWARN_BADQPOS),
     int(mujoco.mjtWarning.mjWARN_BADQVEL),
     int(mujoco.mjtWarning.mjWARN_BADQACC),
@@ -45,6 +45,17 @@ def _as_slice(indices: NDArray[np.int_]) -> slice | NDArray[np.int_]:
     if i.size and (np.diff(i) == 1).all():
         return slice(int(i[0]), int(i[-1]) + 1)
     return i
+
+
+def sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
+    """Where the IMU's and the CoM's sensors lie in ``sensordata``."""
+    names_ = (names.IMU_QUAT, names.IMU_GYRO, names.IMU_ACCEL, names.COM_POS, names.COM_VEL)
+    return {n: slice(model.sensor(n).adr[0], model.sensor(n).adr[0] + model.sensor(n).dim[0]) for n in names_}
+
+
+def ground_contact_adr(model: mujoco.MjModel) -> NDArray[np.int_]:
+    """``sensordata`` addresses of the ground-contact sensors of every link but the feet."""
+    return np.array([model.sensor(names.ground_contact_sensor(n)).adr[0] for n in names.NON_FOOT_LINKS])
 
 
 def judge_fall(
@@ -105,14 +116,9 @@ class Simulator:
         self._servo_ff = servo_ctrl_slices(self.model)[2]
         self.foot_geom_ids = np.array([self.model.geom(f"{names.foot_name(s)}_geom").id for s in names.SIDES])
         self.sole_site_ids = np.array([self.model.site(names.sole_site(s)).id for s in names.SIDES])
-        #: Geoms whose contact with the ground is a fall: all but the ground and the feet.
-        self._fall_geom = np.ones(self.model.ngeom, dtype=bool)
-        self._fall_geom[[*self.ground_ids, *self.foot_geom_ids]] = False
         self._touch_adr = np.array([self.model.sensor(names.touch_sensor(s)).adr[0] for s in names.SIDES])
-        self._sensor = {
-            n: slice(self.model.sensor(n).adr[0], self.model.sensor(n).adr[0] + self.model.sensor(n).dim[0])
-            for n in (names.IMU_QUAT, names.IMU_GYRO, names.IMU_ACCEL, names.COM_POS, names.COM_VEL)
-        }
+        self._ground_contact_adr = ground_contact_adr(self.model)
+        self._sensor = sensor_slices(self.model)
         #: Scratch copy for :meth:`foot_wrenches`, so that reading the contact forces leaves ``data`` untouched;
         #: made at the first call (training never reads wrenches: its envs need not carry a second MjData).
         self._wrench_scratch: tuple[mujoco.MjData, NDArray[np.float64]] | None = None
@@ -263,13 +269,9 @@ class Simulator:
         return self._site_xpos[self.sole_site_ids]
 
     def non_foot_ground_contact(self) -> bool:
-        """True when any robot geom other than a foot touches the ground (a fall)."""
-        if self.data.ncon == 0:
-            return False
-        g = self.data.contact.geom  # (ncon, 2) geom ids of the active contacts
-        other = self._fall_geom[g]
-        on_floor = self._is_ground[g]
-        return bool((on_floor[:, 0] & other[:, 1]).any() or (on_floor[:, 1] & other[:, 0]).any())
+        """True when any robot link other than a foot touches the ground (a fall): the links' ground-contact sensors,
+        computed with the positions (:func:`biped.robot.mjcf.build_spec`)."""
+        return bool(self._sensordata[self._ground_contact_adr].any())
 
     def fall_reason(
         self,
@@ -298,7 +300,7 @@ class Simulator:
         defaults, raising a warning counter; so a finite state alone proves nothing: the counters are checked too.
         """
         w = self._warnings
-        if any(w[i] for i in _BLOW_UP_WARNINGS):
+        if any(w[i] for i in BLOW_UP_WARNINGS):
             return False
         # a sum is finite only if every element is (NaN and inf propagate; MuJoCo resets any value beyond 1e10, so
         # a sum of finite values cannot overflow), and is one C call

@@ -1,0 +1,170 @@
+"""Training at the physics limit? The walking task's env and training against MuJoCo's batch alone, side by side.
+
+    .venv/bin/python benchmarks/bench_batch.py [--envs 16] [--steps 200] [--repeats 3] [--train-rollouts 4]
+        [--out docs/data/bench_batch.json] [--figure docs/figures/bench_batch.png]
+
+All on the shipped walking config (``configs/walk.yaml``), ``--envs`` simulations, every core:
+
+- ``one simulation, one thread``: a plain ``mj_step`` loop, for what the cores could give at best;
+- ``physics limit``: ``mujoco.batch`` stepping the same model, substeps and number of simulations on every core,
+  one call per control step, reading positions, velocities and sensors after each and doing nothing else;
+- the same with one call per physics step (what the task needs: its spline reference changes at the physics rate);
+- ``batched env``: :class:`biped.envs.walk_batch.BatchedCommandWalk` with random actions (``vec_env: batch``);
+- ``DummyVecEnv``: the single envs one after the other (``vec_env: dummy``, what training used before);
+- training: PPO (the config's learner, SBX) on either, in steady state (one rollout and update first, to compile),
+  env steps per second over ``--train-rollouts`` rollouts and updates.
+
+Env steps per second, best of ``--repeats`` (the machine is shared: other load only slows a repeat down). Writes
+JSON and a bar figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import mujoco
+import mujoco.batch
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv
+
+from biped.envs.walk_batch import BatchedCommandWalk
+from biped.rl.algos import make_model, make_vec_env, seed_everything
+from biped.rl.config import load_train_config
+from biped.robot.config import load_robot
+from biped.robot.mjcf import build_model, servo_ctrl_slices
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "walk.yaml"
+
+
+def physics_limit(n_envs: int, steps: int, repeats: int, per_substep: bool) -> float:
+    """Env steps/s of ``mujoco.batch`` alone on the walking task's model: standing references, ``frame_skip``
+    substeps per control step, positions, velocities and sensors read after each."""
+    robot = load_robot()
+    model = build_model(robot)
+    frame_skip = round(0.02 / model.opt.timestep)
+    batch = mujoco.batch.Batch(model, n_envs, os.cpu_count() or 1, persistent=True)
+    qpos, qvel, ctrl, sensordata = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl"), batch.bind("sensordata")
+    pos = servo_ctrl_slices(model)[0]
+    best = 0.0
+    for _ in range(repeats):
+        batch.reset()
+        ctrl[:, pos] = qpos[:, [model.joint(j).qposadr[0] for j in range(3, model.njnt)]]
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            if per_substep:
+                for _ in range(frame_skip):
+                    batch.step(nstep=1, stage=mujoco.mjtStage.mjSTAGE_VEL)
+            else:
+                batch.step(nstep=frame_skip, stage=mujoco.mjtStage.mjSTAGE_VEL)
+            _ = qpos.copy(), qvel.copy(), sensordata.copy()
+        best = max(best, steps * n_envs / (time.perf_counter() - t0))
+    return best
+
+
+def single_thread_rate(steps: int, repeats: int) -> float:
+    """Env steps/s of one simulation in a plain ``mj_step`` loop on one thread (the same model and substeps)."""
+    model = build_model(load_robot())
+    data = mujoco.MjData(model)
+    frame_skip = round(0.02 / model.opt.timestep)
+    best = 0.0
+    for _ in range(repeats):
+        mujoco.mj_resetData(model, data)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            mujoco.mj_step(model, data, nstep=frame_skip)
+        best = max(best, steps / (time.perf_counter() - t0))
+    return best
+
+
+def vec_env_rate(venv: VecEnv, steps: int, repeats: int) -> float:
+    """Env steps/s of a vector env under random actions (small residuals: it walks, with the resets it meets)."""
+    rng = np.random.default_rng(0)
+    venv.seed(0)
+    venv.reset()
+    best = 0.0
+    for _ in range(repeats):
+        actions = rng.uniform(-0.3, 0.3, (steps, venv.num_envs, venv.action_space.shape[0])).astype(np.float32)  # type: ignore[index]
+        t0 = time.perf_counter()
+        for a in actions:
+            venv.step(a)
+        best = max(best, steps * venv.num_envs / (time.perf_counter() - t0))
+    return best
+
+
+def train_rate(kind: str, n_envs: int, rollouts: int) -> dict[str, float]:
+    """PPO with the shipped config on ``kind`` envs: steady-state env steps/s over ``rollouts`` rollouts and updates."""
+    cfg = load_train_config(CONFIG).model_copy(update={"n_envs": n_envs, "vec_env": kind})
+    seed_everything(cfg.seed)
+    env = make_vec_env(cfg.env.env_kwargs(), cfg.n_envs, seed=cfg.seed, kind=kind)  # type: ignore[arg-type]
+    model = make_model(cfg, env, None)
+    per = cfg.hyper.ppo.n_steps * n_envs
+    model.learn(per, progress_bar=False)  # compile
+    t0 = time.perf_counter()
+    model.learn(per * rollouts, reset_num_timesteps=False, progress_bar=False)
+    wall = time.perf_counter() - t0
+    env.close()
+    return {"steps_per_s": per * rollouts / wall, "steps": per * rollouts, "wall_s": wall}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--envs", type=int, default=16)
+    parser.add_argument("--steps", type=int, default=200, help="control steps per repeat")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--train-rollouts", type=int, default=4)
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "bench_batch.json")
+    parser.add_argument("--figure", type=Path, default=ROOT / "docs" / "figures" / "bench_batch.png")
+    args = parser.parse_args()
+    n = args.envs
+    env_kwargs = load_train_config(CONFIG).env.env_kwargs()
+    rows: dict[str, float] = {}
+    rows["physics limit (one batch call per control step)"] = physics_limit(n, args.steps, args.repeats, False)
+    rows["physics, one batch call per physics step"] = physics_limit(n, args.steps, args.repeats, True)
+    rows["physics, one simulation, one thread (mj_step loop)"] = single_thread_rate(args.steps * 4, args.repeats)
+    batched = BatchedCommandWalk(env_kwargs, n)
+    rows["batched env (vec_env: batch), random actions"] = vec_env_rate(batched, args.steps, args.repeats)
+    batched.close()
+    dummy = make_vec_env(env_kwargs, n, seed=0, kind="dummy")
+    rows["DummyVecEnv of single envs, random actions"] = vec_env_rate(dummy, args.steps, args.repeats)
+    dummy.close()
+    train = {kind: train_rate(kind, n, args.train_rollouts) for kind in ("batch", "dummy")}
+    rows["PPO training on the batched env"] = train["batch"]["steps_per_s"]
+    rows["PPO training on DummyVecEnv"] = train["dummy"]["steps_per_s"]
+    limit = rows["physics limit (one batch call per control step)"]
+    print(f"| {n} envs, shipped walking config | env steps/s | of the physics limit |\n|---|---|---|")
+    for name, rate in rows.items():
+        print(f"| {name} | {rate:,.0f} | {rate / limit:.2f} |")
+    result: dict[str, Any] = {
+        "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine()},
+        "mujoco": mujoco.__version__,
+        "n_envs": n,
+        "steps_per_s": rows,
+        "fraction_of_physics_limit": {k: v / limit for k, v in rows.items()},
+        "training": train,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    names = list(rows)[::-1]
+    ax.barh(names, [rows[k] for k in names], color=["C1" if "PPO" in k else "C0" for k in names])
+    ax.axvline(limit, color="k", lw=0.8, ls="--")
+    ax.set_xlabel(f"env steps per second ({n} envs, {os.cpu_count()} cores)")
+    fig.tight_layout()
+    args.figure.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.figure, dpi=120)
+    print(f"\nwrote {args.out} and {args.figure}")
+
+
+if __name__ == "__main__":
+    main()

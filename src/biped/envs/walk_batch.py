@@ -1,0 +1,351 @@
+"""The walking task on N robots at once: ``biped/BipedCommandWalk-v0`` as one SB3 ``VecEnv`` over a
+:class:`~biped.sim.batch.BatchSimulator`.
+
+Every env of a training run is a row of one MuJoCo batch, stepped in C on every core with one call per physics step
+of the control step (the spline reference changes at the physics rate). The task's own work (the reference gait and
+its clock, the residual action, pushes, observation, reward terms, termination) is numpy over the N rows. What is
+drawn per episode (command, friction, masses, motors, latency, pushes, the reset pose) comes from each env's own
+generator through :meth:`BipedCommandWalkEnv.draw_episode`, and the per-step sensor noise from the same generators,
+so env ``i`` seeded ``s`` lives the episode that the single env seeded ``s`` lives: ``tests/test_walk_batch.py``
+checks trajectory, observation and reward against it.
+
+A template single env (never stepped) holds what the task plans once: the reference gait of every command level,
+the bounds, weights and spaces. The batch runs the configs the walking task trains with: the planar mount on flat
+ground, the residual or pure action, no mirror, no payload or incline randomization; anything else is one line.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils import seeding
+from numpy.typing import NDArray
+from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
+
+from biped.control.hybrid import OBS_SCALE, SENSOR_BLOCKS
+from biped.envs.command_walk import BipedCommandWalkEnv
+from biped.envs.walk_rewards import WALK_TERM_KEYS
+from biped.errors import ConfigError
+from biped.robot import names
+from biped.sim.batch import BatchSimulator
+
+#: Info keys of the walking env that a batched env reports per step (the training callbacks read these).
+_INFO_KEYS = ("fell", "nonfinite", "distance", "friction")
+
+
+def _check_supported(env: BipedCommandWalkEnv) -> None:
+    """One line for what the batch does not run."""
+    task, r = env.task, env.task.randomization
+    if env.engine != "mujoco" or env.mount != "planar" or not env.terrain.is_flat:
+        raise ConfigError(
+            "vec_env: batch runs the MuJoCo engine, the planar mount and flat ground (use vec_env: dummy)"
+        )
+    if task.recovery is not None:
+        raise ConfigError("vec_env: batch has no push-recovery trials (task.recovery; use vec_env: dummy)")
+    if task.action.mirror != "none":
+        raise ConfigError("vec_env: batch has no action.mirror (it must be none; use vec_env: dummy)")
+    if r.payload.high > 0 or r.incline.low != 0 or r.incline.high != 0:
+        raise ConfigError("vec_env: batch has no payload or incline randomization (their ranges must be [0, 0])")
+
+
+class BatchedCommandWalk(VecEnv):
+    """``n_envs`` walking-task envs as one batch (the keywords of :class:`BipedCommandWalkEnv`, ``nthread`` threads:
+    default one per core)."""
+
+    def __init__(self, env_kwargs: dict[str, Any], n_envs: int, nthread: int | None = None) -> None:
+        kwargs = dict(env_kwargs)
+        if kwargs.pop("render_mode", None) is not None:
+            raise ConfigError("vec_env: batch does not render (evaluate a model to film it)")
+        self.template = env = BipedCommandWalkEnv(**kwargs)
+        _check_supported(env)
+        super().__init__(n_envs, env.observation_space, env.action_space)
+        self.sim = BatchSimulator(env.robot, n_envs, nthread, env.servos.gains)
+        self.task, self.ctrl_cfg = env.task, env.controller.action
+        self.frame_skip, self.dt, self.control_dt = env.frame_skip, env.sim.dt, env.control_dt
+        levels = [env.gait_for(v) for v in env.speeds]
+        self._level_of = {v: k for k, v in enumerate(env.speeds)}
+        self.Q = np.stack([g.q for g in levels])  # (levels, T, 6)
+        self.QD = np.stack([g.qd for g in levels])
+        self.COM = np.stack([g.com_x for g in levels])  # (levels, T)
+        self.period = np.array([g.params.period for g in levels])
+        self.start = np.array([g.params.start_duration for g in levels])
+        self.t_walk = np.array([[g.t_start, g.t_stop] for g in levels])
+        self.waist_x0 = np.array([g.waist_x0 for g in levels])
+        self.bound = env.controller.bound
+        self.q_lower, self.q_upper = env.q_lower, env.q_upper
+        self.q_home = env.controller.q_home
+        self.n_act, self.obs_names = env.n_actions, env.obs_names
+        self.max_steps = env.max_steps
+        self.healthy_z, self.max_tilt = env.healthy_z_range, env.max_tilt
+        self.w, self.w4 = env.task.reward, env.weights
+        if self.w.power > 0:
+            self.sim.derived("qfrc_actuator")  # bound before the first step: the power term reads it after each
+        self.noise = [(k, float(getattr(env.task.randomization.noise, k, 0.0))) for k in self.obs_names]
+        n = n_envs
+        self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
+        self.level = np.zeros(n, dtype=np.int64)
+        self.command = np.zeros(n)
+        self.rk, self.rf, self.rate = np.zeros(n, dtype=np.int64), np.zeros(n), np.ones(n)
+        self.offset = np.zeros((n, names.N_JOINTS))
+        self.prev_action = np.zeros((n, self.n_act))
+        self.k, self.steps = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        self.latency = np.zeros(n, dtype=np.int64)
+        self.x0, self.vz_prev = np.zeros(n), np.zeros(n)
+        self.friction = np.zeros(n)
+        pushes = max(1, env.task.randomization.push.per_episode)
+        self.push_t0, self.push_force = np.full((n, pushes), np.inf), np.zeros((n, pushes))
+        self.push_duration = env.task.randomization.push.duration
+        self.ep_return, self.ep_length, self.ep_start = np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n)
+        self.last_obs = np.zeros((n, env.observation_space.shape[0]), np.float32)  # type: ignore[index]
+        self._actions = np.zeros((n, self.n_act))
+        self._waist = self.sim.waist_id
+
+    # ------------------------------------------------------------------ episodes
+    def _reset_envs(self, ids: Sequence[int] | NDArray[np.int64]) -> None:
+        """New episodes for the envs ``ids``: each draws from its own generator as the single env does."""
+        env, sim = self.template, self.sim
+        ids = list(ids)
+        poses, masses, motors = [], [], []
+        for i in ids:
+            rng = self.rngs[i]
+            draw = env.draw_episode(rng)
+            lvl = self._level_of[draw.command]
+            self.level[i], self.command[i], self.friction[i] = lvl, draw.command, draw.friction
+            masses.append(draw.mass_scale)
+            motors.append(draw.motor_strength)
+            self.latency[i] = draw.latency_steps
+            self.push_t0[i], self.push_force[i] = np.inf, 0.0
+            for j, p in enumerate(draw.pushes):
+                self.push_t0[i, j], self.push_force[i, j] = p.t0, p.force
+            q0 = self.Q[lvl, 0]
+            if env.reset_noise_scale > 0:
+                q0 = q0 + rng.uniform(-env.reset_noise_scale, env.reset_noise_scale, names.N_JOINTS)
+            poses.append(np.clip(q0, self.q_lower, self.q_upper))
+        sim.set_friction(ids, self.friction[ids])
+        sim.set_mass_scale(ids, np.array(masses))
+        sim.set_motor_strength(ids, np.array(motors))
+        for i, q0 in zip(ids, poses, strict=True):
+            sim.reset([i], [q0], x=float(self.waist_x0[self.level[i]]), pitch=env.gait_base.waist_pitch)
+        self.rk[ids], self.rf[ids], self.rate[ids] = 0, 0.0, 1.0
+        self.offset[ids] = 0.0 if self.ctrl_cfg.mode == "residual" else self._pure(np.zeros((len(ids), 6)))
+        self.prev_action[ids] = 0.0
+        self.k[ids], self.steps[ids] = 0, 0
+        self.x0[ids] = sim.com_pos()[ids, 0]
+        self.vz_prev[ids] = sim.com_vel()[ids, 2]
+        self.ep_return[ids], self.ep_length[ids] = 0.0, 0
+        self.ep_start[ids] = time.perf_counter()
+
+    def _pure(self, a: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.minimum(np.maximum(self.q_home + a * self.bound, self.q_lower), self.q_upper)
+
+    # ------------------------------------------------------------------ the task, over the N rows
+    def _targets(self, a: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`HybridController.targets` of every env: ``(N, frame_skip, 6)`` references each."""
+        n, fs = self.num_envs, self.frame_skip
+        joint = a[:, : names.N_JOINTS]
+        new = joint * self.bound if self.ctrl_cfg.mode == "residual" else self._pure(joint)
+        held = np.arange(fs)[None, :] < self.latency[:, None]  # (N, fs): the previous action's steps
+        offsets = np.where(held[:, :, None], self.offset[:, None, :], new[:, None, :])
+        self.offset = new
+        self.prev_action = a
+        if self.ctrl_cfg.mode == "pure":
+            return offsets, np.zeros((n, fs, names.N_JOINTS))
+        timing = self.ctrl_cfg.timing
+        rate = 1.0 + timing * a[:, names.N_JOINTS] if timing > 0 else np.ones(n)
+        rates = np.where(held, self.rate[:, None], rate[:, None])
+        steps = np.cumsum(rates, axis=1)
+        pos = self.rf[:, None] + np.concatenate([np.zeros((n, 1)), steps[:, :-1]], axis=1)
+        whole = np.floor(pos)
+        frac = (pos - whole)[:, :, None]
+        last = self.Q.shape[1] - 1
+        k0 = np.minimum(self.rk[:, None] + whole.astype(np.int64), last)
+        k1 = np.minimum(k0 + 1, last)
+        lvl = self.level[:, None]
+        q0, q1 = self.Q[lvl, k0], self.Q[lvl, k1]
+        qd0, qd1 = self.QD[lvl, k0], self.QD[lvl, k1]
+        q = q0 + frac * (q1 - q0)
+        qd = rates[:, :, None] * (qd0 + frac * (qd1 - qd0))
+        end = self.rf + steps[:, -1]
+        self.rk, self.rf = self.rk + np.floor(end).astype(np.int64), end - np.floor(end)
+        self.rate = rate
+        return np.minimum(np.maximum(q + offsets, self.q_lower), self.q_upper), qd
+
+    def _push_forces(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The push on each waist at times ``t`` (N·s / s; :class:`~biped.envs.perturbations.PushApplier`)."""
+        on = (self.push_t0 <= t[:, None]) & (t[:, None] < self.push_t0 + self.push_duration)
+        return np.where(on, self.push_force, 0.0).sum(axis=1)
+
+    def _observation(self, ids: NDArray[np.int64] | None = None) -> NDArray[np.float32]:
+        """The actor's observation of the envs ``ids`` (None: all), with this step's sensor noise from each env's
+        generator."""
+        sim = self.sim
+        rows = np.arange(self.num_envs) if ids is None else ids
+        read = {
+            "joint_pos": sim.joint_pos()[rows],
+            "joint_vel": sim.joint_vel()[rows],
+            "imu_quat": sim.sensor(names.IMU_QUAT)[rows],
+            "imu_gyro": sim.sensor(names.IMU_GYRO)[rows],
+            "imu_accel": sim.sensor(names.IMU_ACCEL)[rows],
+            "foot_touch": sim.foot_contacts()[rows].astype(float),
+        }
+        for name, sd in self.noise:
+            if sd > 0 and name in SENSOR_BLOCKS:
+                shape = read[name].shape[1:]
+                read[name] = read[name] + np.stack([self.rngs[i].normal(0.0, sd, shape) for i in rows])
+        level, rk = self.level[rows], self.rk[rows]
+        parts = []
+        for name in self.obs_names:
+            if name in SENSOR_BLOCKS:
+                v = read[name]
+                if name == "imu_quat":
+                    v = v / np.maximum(np.sqrt((v * v).sum(axis=1, keepdims=True)), 1e-9)
+            elif name == "prev_action":
+                v = self.prev_action[rows]
+            elif name == "command":
+                v = self.command[rows, None]
+            elif name == "clock":
+                t = (rk + self.rf[rows]) * self.dt
+                phi = 2.0 * np.pi * (((t - self.start[level]) / self.period[level]) % 1.0)
+                v = np.stack([np.sin(phi), np.cos(phi)], axis=1)
+            else:  # gait_ref
+                v = self.Q[level, np.minimum(rk, self.Q.shape[1] - 1)]
+            parts.append(v * OBS_SCALE.get(name, 1.0))
+        return np.concatenate(parts, axis=1).astype(np.float32)
+
+    def _terms(
+        self,
+        v: NDArray[np.float64],
+        v_target: NDArray[np.float64],
+        com_vel: NDArray[np.float64],
+        rpy: NDArray[np.float64],
+        a: NDArray[np.float64],
+        prev: NDArray[np.float64],
+        healthy: NDArray[np.bool_],
+    ) -> dict[str, NDArray[np.float64]]:
+        """:func:`biped.envs.walk_rewards.walk_terms` of every env."""
+        w, w4, dt = self.w, self.w4, self.control_dt
+        da = a - prev
+        rate = self.rate if self.ctrl_cfg.timing > 0 else np.ones(self.num_envs)
+        power = np.abs(self.sim.joint_torque() * self.sim.joint_vel()).sum(axis=1) if w.power > 0 else np.zeros(len(v))
+        rates = {
+            "reward_tracking": w.tracking * np.exp(-(((v - v_target) / w.tracking_sigma) ** 2)),
+            "reward_alive": np.where(healthy, w.alive, 0.0),
+            "reward_lateral": -w4.lateral * com_vel[:, 1] ** 2,
+            "reward_vertical": -w4.vertical * com_vel[:, 2] ** 2,
+            "reward_orientation": -w4.orientation
+            * (w4.pitch * rpy[:, 1] ** 2 + w4.roll * rpy[:, 0] ** 2 + w4.yaw * rpy[:, 2] ** 2),
+            "reward_vertical_accel": -w4.vertical_accel * np.abs((com_vel[:, 2] - self.vz_prev) / dt),
+            "reward_control": -w4.control * (a * a).sum(axis=1),
+            "reward_action_rate": -w.action_rate * (da * da).sum(axis=1),
+            "reward_pace": -w.pace * (rate - 1.0) ** 2,
+            "reward_power": -w.power * power,
+        }
+        return {k: r * dt for k, r in rates.items()}
+
+    # ------------------------------------------------------------------ VecEnv
+    def reset(self) -> VecEnvObs:
+        for i, seed in enumerate(self._seeds):
+            if seed is not None:
+                self.rngs[i] = seeding.np_random(seed)[0]
+        self._reset_seeds()
+        self._reset_options()
+        self._reset_envs(range(self.num_envs))
+        self.last_obs = self._observation()
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return self.last_obs.copy()
+
+    def step_async(self, actions: NDArray[np.float64]) -> None:
+        self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, self.n_act)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        sim, n = self.sim, self.num_envs
+        a_raw = self._actions
+        bad_action: NDArray[np.bool_] = ~np.asarray(np.isfinite(a_raw).all(axis=1), dtype=bool)
+        a = np.minimum(np.maximum(np.where(bad_action[:, None], 0.0, a_raw), -1.0), 1.0)
+        self.steps += 1
+        truncated = self.steps >= self.max_steps
+        x_before = sim.com_pos()[:, 0].copy()
+        last = self.COM.shape[1] - 1
+        com_before = self.COM[self.level, np.minimum(self.k, last)]
+        prev = self.prev_action
+        q_refs, qd_refs = self._targets(a)
+        # a push acts in this control step, or one still acts from the last (PushApplier.any_during, for all envs)
+        t = sim.time
+        starts = (self.push_t0 < (t + self.control_dt)[:, None]) & (self.push_t0 + self.push_duration > t[:, None])
+        pushing = bool(starts.any()) or bool(sim.xfrc_applied[:, self._waist, 0].any())
+        for j in range(self.frame_skip):
+            if pushing:
+                sim.xfrc_applied[:, self._waist, 0] = self._push_forces(sim.time.copy())
+            sim.command(q_refs[:, j], qd_refs[:, j])
+            sim.step(1)
+        self.k += self.frame_skip
+        if pushing:
+            sim.xfrc_applied[:, self._waist, 0] = self._push_forces(sim.time.copy())
+        lo, hi = self.healthy_z
+        rpy = sim.waist_rpy()
+        fallen, blown = sim.fall_reasons(lo, hi, self.max_tilt, rpy)
+        blown |= bad_action
+        healthy = ~fallen & ~blown
+        com_vel = sim.com_vel()
+        x_now = sim.com_pos()[:, 0]
+        v = (x_now - x_before) / self.control_dt
+        v_target = (self.COM[self.level, np.minimum(self.k, last)] - com_before) / self.control_dt
+        terms = self._terms(v, v_target, com_vel, rpy, a, prev, healthy)
+        self.vz_prev = com_vel[:, 2].copy()
+        reward = np.zeros(n)
+        for key in WALK_TERM_KEYS:
+            reward = reward + terms[key]
+        obs = self._observation()
+        reward = np.where(blown, 0.0, reward)
+        obs[blown] = self.last_obs[blown]
+        terminated = ~healthy
+        done = terminated | truncated
+        self.ep_return += reward
+        self.ep_length += 1
+        infos: list[dict[str, Any]] = []
+        distance = x_now - self.x0
+        for i in range(n):
+            info: dict[str, Any] = {k: (0.0 if blown[i] else float(terms[k][i])) for k in WALK_TERM_KEYS}
+            info.update(
+                fell=bool(fallen[i] and not blown[i]),
+                nonfinite=bool(blown[i]),
+                distance=float(distance[i]),
+                friction=float(self.friction[i]),
+                command_mps=float(self.command[i]),
+                speed_mps=float(v[i]),
+            )
+            if done[i]:
+                info["terminal_observation"] = obs[i].copy()
+                info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                info["episode"] = {
+                    "r": float(self.ep_return[i]),
+                    "l": int(self.ep_length[i]),
+                    "t": round(time.perf_counter() - self.ep_start[i], 6),
+                }
+            infos.append(info)
+        ended = np.flatnonzero(done)
+        if len(ended):
+            self._reset_envs(ended)
+            obs[ended] = self._observation(ended)
+        self.last_obs = obs
+        return obs.copy(), reward.astype(np.float32), done, infos
+
+    def close(self) -> None:
+        self.template.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [getattr(self.template, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        raise ConfigError(f"a batched env has no per-env attribute to set ({attr_name})")
+
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **kw: Any) -> list[Any]:
+        raise ConfigError(f"a batched env has no per-env method to call ({method_name})")
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]

@@ -1,0 +1,100 @@
+"""The batched walking task: env ``i`` of a batch seeded ``s`` lives the episodes of the single env seeded
+``s + i``, step for step (physics to the last bit; observation and reward to float rounding), through falls,
+resets, pushes, latency, the paced clock and every randomization of the walking config; what it does not run is one
+line."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from biped.envs.command_walk import BipedCommandWalkEnv
+from biped.envs.walk_batch import BatchedCommandWalk
+from biped.envs.walk_config import WalkTaskConfig
+from biped.errors import ConfigError
+from biped.rl.config import load_train_config
+from conftest import mj
+
+SHORT = 4.5  # s: the shortest planned walk, so that the episodes end (truncated) inside the test
+
+
+def _kwargs(**task_update: Any) -> dict[str, Any]:
+    """The shipped walking config's env (randomization, noise and pushes on), three command levels, 4.5-s walks,
+    pushes in every episode."""
+    env = load_train_config("configs/walk.yaml").env
+    assert env.task is not None
+    task = env.task.model_dump()
+    task["command"] = {"low": 0.0, "high": 0.5, "levels": 3}
+    task["randomization"]["push"] = {"per_episode": 2, "impulse": {"low": 1.0, "high": 2.5}, "duration": 0.1}
+    task.update(task_update)
+    return {**env.env_kwargs(), "task": WalkTaskConfig.model_validate(task), "episode_duration": SHORT}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "update",
+    [
+        {},  # the shipped config: the residual on the spline, the paced clock
+        {
+            "action": {"mode": "pure", "bound": [0.8, 1.2, 0.8], "timing": 0.0},
+            "reward": {"power": 0.02},
+        },  # targets alone
+    ],
+    ids=["residual", "pure_power"],
+)
+def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str, Any]) -> None:
+    base = _kwargs()["task"].model_dump()
+    task = {k: {**base[k], **v} for k, v in update.items()}
+    kwargs, n, seed = _kwargs(**task), 3, 11
+    batch = BatchedCommandWalk(kwargs, n, nthread=2)
+    singles = [BipedCommandWalkEnv(**kwargs) for _ in range(n)]
+    batch.seed(seed)
+    obs_b = np.asarray(batch.reset())
+    obs_s = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(singles)])
+    np.testing.assert_allclose(obs_b, obs_s, atol=1e-6)
+    rng = np.random.default_rng(0)
+    done_seen = truncated_seen = pushed = 0
+    for step in range(400):
+        scale = 0.2 if step < 250 else 1.0  # gentle residuals walk (and truncate), full ones fall
+        actions = rng.uniform(-scale, scale, (n, batch.n_act)).astype(np.float32)
+        out = batch.step(actions)
+        obs_b, rew_b, done_b, infos = np.asarray(out[0]), out[1], out[2], list(out[3])
+        for i, env in enumerate(singles):
+            obs, reward, terminated, truncated, info = env.step(actions[i])
+            pushed += info["push_force_n"] != 0.0
+            assert done_b[i] == (terminated or truncated), (step, i)
+            np.testing.assert_allclose(rew_b[i], reward, rtol=1e-6, atol=1e-9)
+            for key in ("fell", "nonfinite"):
+                assert infos[i][key] == info[key]
+            np.testing.assert_allclose(infos[i]["distance"], info["distance"], atol=1e-12)
+            if terminated or truncated:
+                done_seen += 1
+                truncated_seen += truncated
+                np.testing.assert_allclose(infos[i]["terminal_observation"], obs, atol=1e-6)
+                assert infos[i]["TimeLimit.truncated"] == truncated
+                obs, _ = env.reset()
+            np.testing.assert_allclose(obs_b[i], obs, atol=1e-6)
+            np.testing.assert_array_equal(batch.sim.qpos[i], mj(env).data.qpos)
+            np.testing.assert_array_equal(batch.sim.qvel[i], mj(env).data.qvel)
+    assert done_seen > truncated_seen  # episodes fell and were reset
+    if not update:
+        assert truncated_seen >= 1  # and the spline walk under small residuals walked to the end
+    assert pushed > 0
+
+
+@pytest.mark.parametrize(
+    ("update", "message"),
+    [
+        ({"action": {"mode": "residual", "bound": [0.3, 0.3, 0.3], "mirror": "right_swing"}}, "no action.mirror"),
+        ({"randomization": {"payload": {"low": 0.0, "high": 1.0}}}, "no payload or incline"),
+    ],
+)
+def test_what_the_batch_does_not_run_is_one_line(update: dict[str, Any], message: str) -> None:
+    kwargs = _kwargs()
+    task = kwargs["task"].model_dump()
+    for key, value in update.items():
+        task[key] = {**task[key], **value} if isinstance(value, dict) else value
+    with pytest.raises(ConfigError, match=message):
+        BatchedCommandWalk({**kwargs, "task": WalkTaskConfig.model_validate(task)}, 2)
