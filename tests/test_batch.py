@@ -91,3 +91,23 @@ def test_a_simulation_that_blows_up_ends_alone(robot: RobotConfig) -> None:
 def test_sizes_out_of_range_are_one_line(robot: RobotConfig, nsim: int, nthread: int, message: str) -> None:
     with pytest.raises(ConfigError, match=message):
         BatchSimulator(robot, nsim, nthread=nthread)
+
+
+def test_one_call_per_control_step_is_the_same_physics(robot: RobotConfig) -> None:
+    """``step_each`` (a rollout with the references of every substep and a push) equals a command and a step per
+    substep, bit for bit."""
+    n, rng = 3, np.random.default_rng(2)
+    each, loop = BatchSimulator(robot, n, nthread=2), BatchSimulator(robot, n, nthread=2)
+    for b in (each, loop):
+        b.reset(np.arange(n), np.tile(CROUCH, (n, 1)))
+    for _ in range(20):
+        q = CROUCH + rng.uniform(-0.3, 0.3, (n, 10, names.N_JOINTS))
+        qd = rng.uniform(-1.0, 1.0, (n, 10, names.N_JOINTS))
+        push = rng.uniform(-20.0, 20.0, (n, 10))
+        each.step_each(q, qd, push)
+        for k in range(10):
+            loop.xfrc_applied[:, loop.waist_id, 0] = push[:, k]
+            loop.command(q[:, k], qd[:, k])
+            loop.step(1)
+    for field in ("qpos", "qvel", "act", "sensordata"):
+        np.testing.assert_array_equal(getattr(each, field), getattr(loop, field))

@@ -98,3 +98,23 @@ def test_what_the_batch_does_not_run_is_one_line(update: dict[str, Any], message
         task[key] = {**task[key], **value} if isinstance(value, dict) else value
     with pytest.raises(ConfigError, match=message):
         BatchedCommandWalk({**kwargs, "task": WalkTaskConfig.model_validate(task)}, 2)
+
+
+def test_an_env_that_blows_up_ends_its_own_episode() -> None:
+    """A non-finite state in env 1 and a non-finite action in env 2: those two episodes end (``nonfinite``, zero
+    reward, the last observation as the terminal one) and start again; env 0 walks on."""
+    batch = BatchedCommandWalk(_kwargs(), 3, nthread=2)
+    batch.seed(0)
+    obs0 = np.asarray(batch.reset())
+    batch.step(np.zeros((3, batch.n_act), np.float32))
+    batch.sim.qvel[1, 0] = np.inf
+    actions = np.zeros((3, batch.n_act), np.float32)
+    actions[2, 0] = np.nan
+    before = np.asarray(batch.last_obs).copy()
+    obs, reward, done, infos = batch.step(actions)
+    np.testing.assert_array_equal(done, [False, True, True])
+    assert [i["nonfinite"] for i in infos] == [False, True, True]
+    assert reward[1] == 0.0 and reward[2] == 0.0 and reward[0] != 0.0
+    np.testing.assert_array_equal(infos[1]["terminal_observation"], before[1])
+    assert np.isfinite(np.asarray(obs)).all() and batch.sim.is_finite().all()  # both started again
+    assert int(batch.steps[0]) == 2 and int(batch.steps[1]) == 0 and obs0.shape == np.asarray(obs).shape

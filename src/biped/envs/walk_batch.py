@@ -278,14 +278,15 @@ class BatchedCommandWalk(VecEnv):
         t = sim.time
         starts = (self.push_t0 < (t + self.control_dt)[:, None]) & (self.push_t0 + self.push_duration > t[:, None])
         pushing = bool(starts.any()) or bool(sim.xfrc_applied[:, self._waist, 0].any())
-        for j in range(self.frame_skip):
-            if pushing:
-                sim.xfrc_applied[:, self._waist, 0] = self._push_forces(sim.time.copy())
-            sim.command(q_refs[:, j], qd_refs[:, j])
-            sim.step(1)
+        forces = None
+        if pushing:  # the force at the start of each substep, on MuJoCo's clock (time advances by dt per step)
+            times = np.empty((n, self.frame_skip))
+            times[:, 0] = t
+            for j in range(1, self.frame_skip):
+                times[:, j] = times[:, j - 1] + self.dt
+            forces = np.stack([self._push_forces(times[:, j]) for j in range(self.frame_skip)], axis=1)
+        sim.step_each(q_refs, qd_refs, forces)
         self.k += self.frame_skip
-        if pushing:
-            sim.xfrc_applied[:, self._waist, 0] = self._push_forces(sim.time.copy())
         lo, hi = self.healthy_z
         rpy = sim.waist_rpy()
         fallen, blown = sim.fall_reasons(lo, hi, self.max_tilt, rpy)

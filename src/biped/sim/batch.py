@@ -49,6 +49,10 @@ from biped.sim.simulator import (
 MAX_SIMS = 4096
 
 
+#: What :meth:`BatchSimulator.step_each` sets before each substep: the controls and the applied body forces.
+_PUSH_CONTROL = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
+
+
 def _col(i: int) -> NDArray[np.int64]:
     """One column index, for ``np.ix_``."""
     return np.array([i])
@@ -105,6 +109,9 @@ class BatchSimulator:
         #: Simulations that went unstable in the last :meth:`step` (a bool per simulation).
         self.failed = np.zeros(nsim, dtype=bool)
         self._derived: dict[str, NDArray[np.float64]] = {}
+        self._ncontrol = mujoco.mj_stateSize(m, _PUSH_CONTROL)
+        self._control: NDArray[np.float64] | None = None
+        self._records: dict[object, NDArray[np.float64]] | None = None
 
     # ------------------------------------------------------------------ accessors, (N, ...) each
     def derived(self, name: str) -> NDArray[np.float64]:
@@ -202,6 +209,32 @@ class BatchSimulator:
             self.batch.step(nstep=n, stage=mujoco.mjtStage.mjSTAGE_VEL)
         except mujoco.batch.SimulationError as err:
             self.failed[err.ids] = True
+
+    def step_each(
+        self, q_refs: NDArray[np.float64], qd_refs: NDArray[np.float64], push_x: NDArray[np.float64] | None = None
+    ) -> None:
+        """One physics step per reference, ``(N, n, 6)`` each, in one call (``Batch.rollout`` sets the controls
+        before each substep), then positions, velocities and their sensors of the new state: the physics of ``n``
+        :meth:`command` and :meth:`step` pairs, bit for bit. ``push_x`` (``(N, n)``, N): a horizontal force on the
+        waist during each substep."""
+        n = q_refs.shape[1]
+        if self._control is None or self._control.shape[1] != n:
+            self._control = np.zeros((self.nsim, n, self._ncontrol))
+            self._records = None
+        c = self._control
+        c[:, :, self._pos], c[:, :, self._vel], c[:, :, self._ff] = q_refs, qd_refs, 0.0
+        c[:, :, self.model.nu :] = 0.0
+        if push_x is not None:
+            c[:, :, self.model.nu + 6 * self.waist_id] = push_x
+        try:
+            self._records = self.batch.rollout(
+                n, c, control_spec=_PUSH_CONTROL, record=(mujoco.mjtState.mjSTATE_TIME,), out=self._records
+            )
+        except mujoco.batch.SimulationError as err:
+            self.failed[err.ids] = True
+            self._records = None
+        self.xfrc_applied[:, self.waist_id, 0] = 0.0 if push_x is None else push_x[:, -1]
+        self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
 
     # ------------------------------------------------------------------ resets and randomization
     def reset(self, ids: ArrayLike, q_joints: ArrayLike, x: float = 0.0, pitch: float = 0.0) -> None:
