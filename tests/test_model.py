@@ -197,3 +197,23 @@ def test_cli_model_commands(tmp_path: Path) -> None:
     check = subprocess.run([*run, "check", "--out", str(tmp_path)], capture_output=True, text=True, check=True)
     assert "symmetric sweep under the hip 0.370 m" in check.stdout
     assert (tmp_path / "workspace.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("field", ["voltage", "stall_torque", "no_load_speed"])
+def test_a_servo_that_gives_no_motion_is_one_line(tmp_path: Path, field: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """Zero volts, zero torque or zero speed: no motor constant or resistance to build the dcmotor from."""
+    from biped.cli.main import main
+
+    text = DEFAULT_ROBOT_FILE.read_text()
+    line = next(x for x in text.splitlines() if x.strip().startswith(f"{field}:"))
+    bad = tmp_path / "robot.yaml"
+    bad.write_text(text.replace(line, line.split(":")[0] + ": 0.0"))
+    with pytest.raises(ConfigError, match=rf"actuators\.xm540_w150\.{field}"):
+        load_robot(bad)
+    out = tmp_path / "export"
+    with pytest.raises(SystemExit) as exit_:
+        main(["model", "export", "--robot", str(bad), "--mjcf", str(out / "biped.xml")])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"xm540_w150.{field}" in err and "greater than 0" in err
+    assert not out.exists()  # nothing written

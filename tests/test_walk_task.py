@@ -534,4 +534,5 @@ def test_the_incline_experiment_is_the_walking_task_plus_payload_and_incline() -
     zero = {"low": 0.0, "high": 0.0}
     assert (r0.pop("payload"), r0.pop("incline")) == (zero, zero)
     assert (r1.pop("payload"), r1.pop("incline")) == ({"low": 0.0, "high": 1.0}, {"low": -6.0, "high": 6.0})
+    assert (walk.pop("vec_env"), incline.pop("vec_env")) == ("batch", "dummy")  # the batch has neither
     assert incline == walk  # nothing else differs
