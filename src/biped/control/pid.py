@@ -6,9 +6,8 @@ written out in Python, one torque per physics step: the reference the servo is t
 ``u = kp·e + ki·∫e dt + kd·ė`` with ``e = q_ref - q``. The derivative term uses ``ė = q̇_ref - q̇``: the reference
 velocity comes analytically from the spline and the joint velocity from the simulator (an encoder-rate estimate on a
 real robot), so there is no numerical differentiation, no derivative kick on reference steps and no filter lag.
-Anti-windup is conditional integration (the integrator freezes while the output is saturated in the direction of
-the error) plus a clamp of the integral's own contribution to the torque limit. Output is clipped to the actuator
-limits.
+Anti-windup is MuJoCo's servo's: a clamp of the integral's own contribution to the torque limit, the integral
+updated before the output. Output is clipped to the actuator limits.
 """
 
 from __future__ import annotations
