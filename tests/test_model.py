@@ -200,7 +200,9 @@ def test_cli_model_commands(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("field", ["voltage", "stall_torque", "no_load_speed"])
-def test_a_servo_that_gives_no_motion_is_one_line(tmp_path: Path, field: str, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_servo_that_gives_no_motion_is_one_line(
+    tmp_path: Path, field: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     """Zero volts, zero torque or zero speed: no motor constant or resistance to build the dcmotor from."""
     from biped.cli.main import main
 
