@@ -68,7 +68,8 @@ def check_batch_size(nsim: int, nthread: int) -> None:
 
 
 class BatchSimulator:
-    """``nsim`` copies of one robot on the planar mount, flat floor, MuJoCo's servos with ``gains``."""
+    """``nsim`` copies of one robot on ``mount``, flat floor, MuJoCo's servos with ``gains`` (None: Table II), stepped
+    on ``nthread`` threads (None: one per core, at most one per simulation)."""
 
     engine = "mujoco"
 
@@ -106,7 +107,7 @@ class BatchSimulator:
         self._links = np.array([m.body(n).id for n in names.LINK_NAMES])
         #: One robot in one world, for what is computed once per reset (the pose that puts the feet on the floor).
         self._scratch = Simulator(robot, mount, model=build_model(robot, mount, gains=self.gains))
-        #: Simulations that went unstable in the last :meth:`step` (a bool per simulation).
+        #: Simulations whose step raised since their last :meth:`reset` (a bool per simulation).
         self.failed = np.zeros(nsim, dtype=bool)
         self._derived: dict[str, NDArray[np.float64]] = {}
         self._ncontrol = mujoco.mj_stateSize(m, _PUSH_CONTROL)
