@@ -28,7 +28,6 @@ class JointServos:
 
     def __init__(self, sim: Simulator, gains: PIDGains) -> None:
         self.sim = sim
-        self.limit = sim.robot.effort_limit
         self._pos, self._vel, self._ff = servo_ctrl_slices(sim.model)
         ids = servo_actuator_ids(sim.model)
         #: Which servos carry an integral (the model's ``ki > 0``) and its activation slot (the dcmotor's last).

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from biped.control.pid import PIDGains
 from biped.errors import ConfigError
 from biped.robot import names
-from biped.robot.mjcf import servo_actuator_ids, set_servo_gains
+from biped.robot.mjcf import servo_actuator_ids, strengthened_servo_rows
 from biped.sim.engines import Physics
 from biped.sim.simulator import Simulator
 
@@ -45,6 +45,10 @@ class MassScaler:
             mujoco.mj_setConst(self.model, self.data)
 
 
+#: The model fields of the servos that :class:`MotorStrength` scales, in :func:`strengthened_servo_rows`' order.
+_SERVO_FIELDS = ("actuator_gainprm", "actuator_dynprm", "actuator_forcerange")
+
+
 class MotorStrength:
     """Scales each servo's whole torque by ``s``, as a motor with ``s`` times the torque per volt would give: the PID's
     gains (the same error asks for ``s`` times the torque), the stall torque (the current limit) and the slope of the
@@ -54,16 +58,19 @@ class MotorStrength:
     def __init__(self, model: mujoco.MjModel) -> None:
         self.model = model
         self.drive = servo_actuator_ids(model)
-        self.resistance0 = model.actuator_gainprm[self.drive, 0].copy()
-        self.force0 = model.actuator_forcerange[self.drive].copy()
+        #: The servos' nominal parameter rows (the dcmotor's gains and resistance, its clamps, its current limit).
+        self.nominal = (
+            model.actuator_gainprm[self.drive].copy(),
+            model.actuator_dynprm[self.drive].copy(),
+            model.actuator_forcerange[self.drive].copy(),
+        )
         self.scale = np.ones(names.N_JOINTS)
 
     def apply(self, factors: NDArray[np.float64], gains: PIDGains) -> None:
         s = np.asarray(factors, dtype=float).reshape(names.N_JOINTS)
-        m = self.model
-        m.actuator_forcerange[self.drive] = self.force0 * s[:, None]
-        m.actuator_gainprm[self.drive, 0] = self.resistance0 / s  # before the gains: their kd carries the back-EMF
-        set_servo_gains(m, gains.kp * s, gains.kd * s, gains.ki * s)  # the integral's own torque: at most s·stall
+        rows = strengthened_servo_rows(*self.nominal, self.model.actuator_actnum[self.drive], gains, s)
+        for field, row in zip(_SERVO_FIELDS, rows, strict=True):
+            getattr(self.model, field)[self.drive] = row
         self.scale = s
 
 

@@ -129,8 +129,7 @@ class BatchedCommandWalk(VecEnv):
         sim.set_friction(ids, self.friction[ids])
         sim.set_mass_scale(ids, np.array(masses))
         sim.set_motor_strength(ids, np.array(motors))
-        for i, q0 in zip(ids, poses, strict=True):
-            sim.reset([i], [q0], x=float(self.waist_x0[self.level[i]]), pitch=env.gait_base.waist_pitch)
+        sim.reset(ids, poses, x=self.waist_x0[self.level[ids]], pitch=env.gait_base.waist_pitch)
         self.rk[ids], self.rf[ids], self.rate[ids] = 0, 0.0, 1.0
         self.offset[ids] = 0.0 if self.ctrl_cfg.mode == "residual" else self._pure(np.zeros((len(ids), 6)))
         self.prev_action[ids] = 0.0

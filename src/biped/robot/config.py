@@ -80,16 +80,6 @@ class ActuatorSpec(StrictModel):
         """Slope of the torque-speed line, ``stall_torque / no_load_speed``, N·m·s/rad."""
         return self.stall_torque / self.no_load_speed
 
-    @property
-    def motor_constant(self) -> float:
-        """Torque (= back-EMF) constant at the output shaft, ``voltage / no_load_speed``, N·m/A."""
-        return self.voltage / self.no_load_speed
-
-    @property
-    def resistance(self) -> float:
-        """Winding resistance as seen through the gearbox, ``K·voltage / stall_torque``, Ω."""
-        return self.motor_constant * self.voltage / self.stall_torque
-
 
 class JointSpec(StrictModel):
     """Limits and passive properties of one joint kind (the same on both legs) and the actuator that drives it."""

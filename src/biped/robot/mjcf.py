@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Literal
 
 import mujoco
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from biped.control.pid import PIDGains, load_gains
 from biped.errors import ConfigError
@@ -253,8 +253,8 @@ def build_model(
 SERVO_INPUTS = (
     int(mujoco.mjtCtrlInput.mjINPUT_POS) | int(mujoco.mjtCtrlInput.mjINPUT_VEL) | int(mujoco.mjtCtrlInput.mjINPUT_FF)
 )
-#: Where the dcmotor's controller gains and limits live: ``gainprm[4:8] = kp, ki, kd, Vmax``, ``dynprm[8] = Imax``.
-KP_PRM, KI_PRM, KD_PRM, VMAX_PRM, IMAX_PRM = 4, 5, 6, 7, 8
+#: Where the dcmotor's controller gains and clamp live: ``gainprm[4:7] = kp, ki, kd``, ``dynprm[8] = Imax``.
+KP_PRM, KI_PRM, KD_PRM, IMAX_PRM = 4, 5, 6, 8
 
 
 #: The integral gain and clamp that switch off the integral of a servo built with one (see :func:`set_servo_gains`).
@@ -266,46 +266,69 @@ def _integral_clamp(stall: float, ki: float) -> float:
     return stall / ki if ki > 0 else 0.0
 
 
-def set_servo_gains(model: mujoco.MjModel, kp: ArrayLike, kd: ArrayLike, ki: ArrayLike | None = None) -> None:
-    """Set the servos' PID gains of a compiled model (per joint, ``JOINT_NAMES`` order; ``ki`` None keeps the
-    integral gain). All zero: the servo delivers its torque feed-forward, as a current-controlled motor.
+def servo_rows(
+    gainprm: NDArray[np.float64],
+    dynprm: NDArray[np.float64],
+    forcerange: NDArray[np.float64],
+    actnum: NDArray[np.int32],
+    kp: ArrayLike,
+    kd: ArrayLike,
+    ki: ArrayLike | None = None,
+) -> None:
+    """Write PID gains into the servos' parameter rows, ``(6, ...)`` each in ``JOINT_NAMES`` order, in place: a
+    model's (:func:`set_servo_gains`) or one simulation's of a batch. ``ki`` None keeps the integral gain; the
+    controller's kd is ``kd`` plus the back-EMF slope ``K²/R`` of the rows' motor; the integral's clamp is the rows'
+    stall torque over ``ki``.
 
     MuJoCo keeps a servo's integral state only if it was built with ``ki > 0`` and then needs ``ki > 0``: a ``ki``
     of 0 on such a servo is stored as :data:`_NO_INTEGRAL` with an integral clamp as small, whose torque
     (their product) is 0 in floating point. ``ki > 0`` on a servo built without an integral is a :class:`ConfigError`.
     """
-    ids = servo_actuator_ids(model)
-    model.actuator_gainprm[ids, KP_PRM] = np.broadcast_to(np.asarray(kp, dtype=float), ids.shape)
-    model.actuator_gainprm[ids, KD_PRM] = np.broadcast_to(np.asarray(kd, dtype=float), ids.shape) + back_emf(model)
+    n = len(gainprm)
+    gainprm[:, KP_PRM] = np.broadcast_to(np.asarray(kp, dtype=float), (n,))
+    gainprm[:, KD_PRM] = np.broadcast_to(np.asarray(kd, dtype=float), (n,)) + gainprm[:, 1] ** 2 / gainprm[:, 0]
     if ki is None:
         return
-    ki_ = np.broadcast_to(np.asarray(ki, dtype=float), ids.shape)
-    has = model.actuator_actnum[ids] > 0
+    ki_ = np.broadcast_to(np.asarray(ki, dtype=float), (n,))
+    has = actnum > 0
     missing = (ki_ > 0) & ~has
     if missing.any():
         joint = names.JOINT_NAMES[int(np.argmax(missing))]
         raise ConfigError(f"{joint}: ki > 0 needs a model built with ki > 0 (this one has no integral state)")
-    stall = model.actuator_forcerange[ids, 1]
-    for k, (i, g, has_i) in enumerate(zip(ids, ki_, has, strict=True)):
+    for k, (g, has_k) in enumerate(zip(ki_, has, strict=True)):
         if g > 0:
-            model.actuator_gainprm[i, KI_PRM], model.actuator_dynprm[i, IMAX_PRM] = g, _integral_clamp(stall[k], g)
-        elif has_i:
-            model.actuator_gainprm[i, KI_PRM], model.actuator_dynprm[i, IMAX_PRM] = _NO_INTEGRAL, _NO_INTEGRAL
+            gainprm[k, KI_PRM], dynprm[k, IMAX_PRM] = g, _integral_clamp(forcerange[k, 1], g)
+        elif has_k:
+            gainprm[k, KI_PRM], dynprm[k, IMAX_PRM] = _NO_INTEGRAL, _NO_INTEGRAL
         else:
-            model.actuator_gainprm[i, KI_PRM] = 0.0
+            gainprm[k, KI_PRM] = 0.0
 
 
-def back_emf(model: mujoco.MjModel) -> np.ndarray:
-    """Each servo's back-EMF slope ``K²/R``, N·m·s/rad: what its voltage-mode drive adds to the controller's kd."""
-    g = model.actuator_gainprm[servo_actuator_ids(model)]
-    out: np.ndarray = g[:, 1] ** 2 / g[:, 0]
-    return out
+def strengthened_servo_rows(
+    gainprm0: NDArray[np.float64],
+    dynprm0: NDArray[np.float64],
+    forcerange0: NDArray[np.float64],
+    actnum: NDArray[np.int32],
+    gains: PIDGains,
+    factors: ArrayLike,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The servos' ``(gainprm, dynprm, forcerange)`` rows from their nominal ones for motors ``factors`` times as
+    strong (:class:`biped.envs.perturbations.MotorStrength` explains the model): the current limit times ``s``, the
+    resistance over ``s`` (before the gains: their kd carries the back-EMF), the PID's gains times ``s``."""
+    s = np.asarray(factors, dtype=float).reshape(len(gainprm0))
+    gainprm, dynprm, forcerange = gainprm0.copy(), dynprm0.copy(), forcerange0 * s[:, None]
+    gainprm[:, 0] = gainprm0[:, 0] / s
+    servo_rows(gainprm, dynprm, forcerange, actnum, gains.kp * s, gains.kd * s, gains.ki * s)
+    return gainprm, dynprm, forcerange
 
 
-def servo_gains(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The servos' PID gains ``(kp, ki, kd)`` of a compiled model, per joint (Table II's kd, without the back-EMF)."""
-    g = model.actuator_gainprm[servo_actuator_ids(model)]
-    return g[:, KP_PRM].copy(), g[:, KI_PRM].copy(), g[:, KD_PRM] - back_emf(model)
+def set_servo_gains(model: mujoco.MjModel, kp: ArrayLike, kd: ArrayLike, ki: ArrayLike | None = None) -> None:
+    """Set the servos' PID gains of a compiled model (per joint, ``JOINT_NAMES`` order; ``ki`` None keeps the
+    integral gain; :func:`servo_rows`). All zero: the servo delivers its torque feed-forward."""
+    ids = servo_actuator_ids(model)
+    gainprm, dynprm = model.actuator_gainprm[ids], model.actuator_dynprm[ids]
+    servo_rows(gainprm, dynprm, model.actuator_forcerange[ids], model.actuator_actnum[ids], kp, kd, ki)
+    model.actuator_gainprm[ids], model.actuator_dynprm[ids] = gainprm, dynprm
 
 
 def servo_ctrl_slices(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -26,16 +26,13 @@ from biped.errors import ConfigError
 from biped.robot import names
 from biped.robot.config import RobotConfig
 from biped.robot.mjcf import (
-    IMAX_PRM,
-    KD_PRM,
-    KI_PRM,
-    KP_PRM,
     Mount,
     build_model,
     joint_dof_indices,
     joint_qpos_indices,
     servo_actuator_ids,
     servo_ctrl_slices,
+    strengthened_servo_rows,
 )
 from biped.sim.simulator import (
     BLOW_UP_WARNINGS,
@@ -51,11 +48,6 @@ MAX_SIMS = 4096
 
 #: What :meth:`BatchSimulator.step_each` sets before each substep: the controls and the applied body forces.
 _PUSH_CONTROL = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
-
-
-def _col(i: int) -> NDArray[np.int64]:
-    """One column index, for ``np.ix_``."""
-    return np.array([i])
 
 
 def check_batch_size(nsim: int, nthread: int) -> None:
@@ -238,14 +230,16 @@ class BatchSimulator:
         self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
 
     # ------------------------------------------------------------------ resets and randomization
-    def reset(self, ids: ArrayLike, q_joints: ArrayLike, x: float = 0.0, pitch: float = 0.0) -> None:
-        """:meth:`Simulator.reset` for the simulations ``ids``, each to its row of ``q_joints`` (``(n, 6)``): zero
-        velocities, controls, integrals and time, the lowest foot corner on the floor."""
+    def reset(self, ids: ArrayLike, q_joints: ArrayLike, x: ArrayLike = 0.0, pitch: float = 0.0) -> None:
+        """:meth:`Simulator.reset` for the simulations ``ids``, each to its row of ``q_joints`` (``(n, 6)``) and of
+        ``x`` (one waist x, m, or one per simulation): zero velocities, controls, integrals and time, the lowest foot
+        corner on the floor."""
         ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
         q = np.atleast_2d(np.asarray(q_joints, dtype=float))
+        xs = np.broadcast_to(np.asarray(x, dtype=float), (len(ids),))
         rows = np.empty((len(ids), self.model.nq))
         for k in range(len(ids)):
-            self._scratch.reset(q[k], x=x, pitch=pitch)
+            self._scratch.reset(q[k], x=float(xs[k]), pitch=pitch)
             rows[k] = self._scratch.data.qpos
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
         self.qpos[ids] = rows
@@ -271,19 +265,10 @@ class BatchSimulator:
         """:class:`~biped.envs.perturbations.MotorStrength` on the simulations ``ids`` (``(n, 6)`` factors)."""
         ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
         s = np.atleast_2d(np.asarray(factors, dtype=float))
-        gain, force = self.batch.expand("actuator_gainprm"), self.batch.expand("actuator_forcerange")
-        a, g = self._servos, self.gains
-        gain[np.ix_(ids, a, _col(0))] = (self.model.actuator_gainprm[a, 0] / s)[:, :, None]
-        force[np.ix_(ids, a)] = self.model.actuator_forcerange[a] * s[:, :, None]
-        # K²/R with R ÷ s, the voltage-mode back-EMF the controller's kd carries, computed as set_servo_gains does
-        b = self.model.actuator_gainprm[a, 1] ** 2 / (self.model.actuator_gainprm[a, 0] / s)
-        gain[np.ix_(ids, a, _col(KP_PRM))] = (g.kp * s)[:, :, None]
-        gain[np.ix_(ids, a, _col(KD_PRM))] = (g.kd * s + b)[:, :, None]
-        ki = gain[np.ix_(ids, a, _col(KI_PRM))][:, :, 0]
-        gain[np.ix_(ids, a, _col(KI_PRM))] = np.where(g.ki > 0, g.ki * s, ki)[:, :, None]
-        # the integral's clamp as set_servo_gains computes it: the scaled stall over the scaled ki
-        dyn = self.batch.expand("actuator_dynprm")
-        clamp = np.where(g.ki > 0, self.model.actuator_forcerange[a, 1] * s / np.where(g.ki > 0, g.ki * s, 1.0), 0.0)
-        dyn[np.ix_(ids, a, _col(IMAX_PRM))] = np.where(g.ki > 0, clamp, dyn[np.ix_(ids, a, _col(IMAX_PRM))][:, :, 0])[
-            :, :, None
-        ]
+        m, a = self.model, self._servos
+        nominal = (m.actuator_gainprm[a], m.actuator_dynprm[a], m.actuator_forcerange[a])
+        fields = [self.batch.expand(f) for f in ("actuator_gainprm", "actuator_dynprm", "actuator_forcerange")]
+        for i, factor in zip(ids, s, strict=True):
+            rows = strengthened_servo_rows(*nominal, m.actuator_actnum[a], self.gains, factor)
+            for field, row in zip(fields, rows, strict=True):
+                field[i, a] = row

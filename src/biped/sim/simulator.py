@@ -20,7 +20,6 @@ from biped.robot.mjcf import (
     build_model,
     joint_dof_indices,
     joint_qpos_indices,
-    servo_actuator_ids,
     servo_ctrl_slices,
 )
 from biped.terrain.build import PATCH_PREFIX, is_ground
@@ -112,7 +111,6 @@ class Simulator:
         self._is_ground = np.zeros(self.model.ngeom, dtype=bool)
         self._is_ground[self.ground_ids] = True
         self._flat = self.terrain.is_flat
-        self.servo_ids = _as_slice(servo_actuator_ids(self.model))
         self._servo_ff = servo_ctrl_slices(self.model)[2]
         self.foot_geom_ids = np.array([self.model.geom(f"{names.foot_name(s)}_geom").id for s in names.SIDES])
         self.sole_site_ids = np.array([self.model.site(names.sole_site(s)).id for s in names.SIDES])
