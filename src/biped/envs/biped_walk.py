@@ -81,8 +81,8 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
       limit (piecewise linear), tracked by the paper's PID (Table II) with zero reference velocity, its P and D
       inside MuJoCo's step at the physics rate, its I advanced once per control step
       (:class:`biped.control.servo.JointServos`).
-    - ``action_mode="torque"``: the servos' torque command (a current-controlled motor), ±1 = ± the stall torque
-      (8.9 N·m); the supply voltage and the current limit bound what reaches the joint (``docs/robot.md``).
+    - ``action_mode="torque"``: the servos' drive command (PWM), ±1 = ± the stall torque (8.9 N·m) at zero speed;
+      the motor's back-EMF and current limit shape what reaches the joint (``docs/robot.md``).
 
     ## Observation space
     ``Box(-inf, inf, (26,), float32)``: the paper's state (joint angles, joint velocities, CoM position, foot

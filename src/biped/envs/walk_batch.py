@@ -34,9 +34,6 @@ from biped.errors import ConfigError
 from biped.robot import names
 from biped.sim.batch import BatchSimulator
 
-#: Info keys of the walking env that a batched env reports per step (the training callbacks read these).
-_INFO_KEYS = ("fell", "nonfinite", "distance", "friction")
-
 
 def _check_supported(env: BipedCommandWalkEnv) -> None:
     """One line for what the batch does not run."""
@@ -65,7 +62,7 @@ class BatchedCommandWalk(VecEnv):
         _check_supported(env)
         super().__init__(n_envs, env.observation_space, env.action_space)
         self.sim = BatchSimulator(env.robot, n_envs, nthread, env.servos.gains)
-        self.task, self.ctrl_cfg = env.task, env.controller.action
+        self.ctrl_cfg = env.controller.action
         self.frame_skip, self.dt, self.control_dt = env.frame_skip, env.sim.dt, env.control_dt
         levels = [env.gait_for(v) for v in env.speeds]
         self._level_of = {v: k for k, v in enumerate(env.speeds)}
@@ -74,7 +71,6 @@ class BatchedCommandWalk(VecEnv):
         self.COM = np.stack([g.com_x for g in levels])  # (levels, T)
         self.period = np.array([g.params.period for g in levels])
         self.start = np.array([g.params.start_duration for g in levels])
-        self.t_walk = np.array([[g.t_start, g.t_stop] for g in levels])
         self.waist_x0 = np.array([g.waist_x0 for g in levels])
         self.bound = env.controller.bound
         self.q_lower, self.q_upper = env.q_lower, env.q_upper
@@ -103,7 +99,6 @@ class BatchedCommandWalk(VecEnv):
         self.ep_return, self.ep_length, self.ep_start = np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n)
         self.last_obs = np.zeros((n, env.observation_space.shape[0]), np.float32)  # type: ignore[index]
         self._actions = np.zeros((n, self.n_act))
-        self._waist = self.sim.waist_id
 
     # ------------------------------------------------------------------ episodes
     def _reset_envs(self, ids: Sequence[int] | NDArray[np.int64]) -> None:
@@ -276,7 +271,7 @@ class BatchedCommandWalk(VecEnv):
         # a push acts in this control step, or one still acts from the last (PushApplier.any_during, for all envs)
         t = sim.time
         starts = (self.push_t0 < (t + self.control_dt)[:, None]) & (self.push_t0 + self.push_duration > t[:, None])
-        pushing = bool(starts.any()) or bool(sim.xfrc_applied[:, self._waist, 0].any())
+        pushing = bool(starts.any()) or bool(sim.xfrc_applied[:, sim.waist_id, 0].any())
         forces = None
         if pushing:  # the force at the start of each substep, on MuJoCo's clock (time advances by dt per step)
             times = np.empty((n, self.frame_skip))

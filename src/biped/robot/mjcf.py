@@ -10,17 +10,21 @@ MuJoCo's ``dcmotor`` actuators, so that the whole servo runs inside ``mj_step``:
 - the **motor**: ``nominal = (voltage, stall torque, no-load speed)`` at the output shaft, from which MuJoCo derives
   the motor constant ``K = voltage / no_load_speed`` and the resistance ``R = K·voltage / stall``; the back-EMF
   ``K·qdot`` is part of the motor's electrical model;
-- the **controller** (the paper's Table II PID, in torque space): ``tau = kp·(q_ref - q) + kd·(qdot_ref - qdot) +
-  ki·x_I + tau_ff``, with the integral ``x_I`` of the position error in the actuator's activation and clamped to
-  ``± stall/ki`` (anti-windup: the integral alone never asks for more than the stall torque). The controller drives
-  the voltage ``v = (R/K)·tau + K·qdot`` (the back-EMF compensated, as a current-controlled servo driver does),
-  clamped to ± the supply voltage;
+- the **controller** (the paper's Table II PID, in torque space): ``tau = kp·(q_ref - q) + (kd + b)·(qdot_ref -
+  qdot) + ki·x_I + tau_ff``, with the integral ``x_I`` of the position error in the actuator's activation and clamped
+  to ``± stall/ki`` (anti-windup: the integral alone never asks for more than the stall torque). MuJoCo's controller
+  drives the voltage ``v = (R/K)·tau + K·qdot``, cancelling the back-EMF as a current-controlled driver would; the
+  XM540 in position mode drives a voltage (PWM) instead, whose back-EMF acts on the velocity error, so the
+  controller's kd carries the back-EMF slope ``b = K²/R = stall/no_load_speed`` on top of Table II's. The voltage
+  is clamped to ± the supply voltage;
 - the **current limit**: ``saturation`` clamps the torque to ± the stall torque.
 
-Together: the commanded torque is delivered exactly until ``tau <= stall·(1 - qdot/no_load_speed)`` (the DC-motor
-torque-speed line) or ``|tau| <= stall`` bounds it. The controls of each servo are ``(q_ref, qdot_ref, tau_ff)``
-(:func:`servo_ctrl_slices`); :func:`set_servo_gains` with zero gains makes it a torque (current) command.
-``data.qfrc_actuator`` holds the motor torque on each joint.
+Together: while no limit binds the joint receives ``kp·e + kd·ė + b·(qdot_ref - qdot) + ki·x_I + tau_ff``, the
+servo it replaced (a drive with a back-EMF feed-forward ``b·qdot_ref``); the torque-speed line
+``tau <= stall·(1 - qdot/no_load_speed)`` and ``|tau| <= stall`` bound it. The controls of each servo are
+``(q_ref, qdot_ref, tau_ff)`` (:func:`servo_ctrl_slices`); :func:`set_servo_gains` with zero gains makes it a
+voltage command in units of stall torque (``tau_ff - b·qdot`` within the limits). ``data.qfrc_actuator`` holds the
+motor torque on each joint.
 """
 
 from __future__ import annotations
@@ -324,7 +328,7 @@ def strengthened_servo_rows(
 
 def set_servo_gains(model: mujoco.MjModel, kp: ArrayLike, kd: ArrayLike, ki: ArrayLike | None = None) -> None:
     """Set the servos' PID gains of a compiled model (per joint, ``JOINT_NAMES`` order; ``ki`` None keeps the
-    integral gain; :func:`servo_rows`). All zero: the servo delivers its torque feed-forward."""
+    integral gain; :func:`servo_rows`). All zero: the torque feed-forward is a voltage command in stall torques."""
     ids = servo_actuator_ids(model)
     gainprm, dynprm = model.actuator_gainprm[ids], model.actuator_dynprm[ids]
     servo_rows(gainprm, dynprm, model.actuator_forcerange[ids], model.actuator_actnum[ids], kp, kd, ki)

@@ -11,8 +11,8 @@ are given 1). Robot links collide only with the floor, as in MuJoCo.
 :class:`BulletSimulator` has the accessors of :class:`~biped.sim.simulator.Simulator` that the spline walk, the
 environments and :class:`~biped.sim.trajectory.TrajectoryRecorder` read, with the same names, frames and units, so
 they run on either engine unchanged. :class:`BulletServos` is :class:`~biped.control.servo.JointServos` for this
-engine: the law of MuJoCo's ``dcmotor`` servo (Table II PID in torque space, the integral clamped, the back-EMF
-compensated by the driver, supply voltage and current limits), evaluated at every 1-kHz physics step in Python and
+engine: the law of MuJoCo's ``dcmotor`` servo (Table II PID in torque space with the back-EMF on the velocity
+error, the integral clamped, supply voltage and current limits), evaluated at every 1-kHz physics step in Python and
 applied as joint torques.
 
 Where the engines differ by construction (docs/sim2sim.md measures what it does to the walk):
@@ -478,7 +478,7 @@ class BulletSimulator:
 class BulletServos:
     """The six servos of a :class:`BulletSimulator`: the law of MuJoCo's ``dcmotor`` servo
     (:mod:`biped.robot.mjcf`), one torque per physics step, with the velocity terms integrated semi-implicitly (the
-    module's docstring): ``tau = kp·e + kd·ė + ki·x_I + tau_ff``, delivered until the supply voltage
+    module's docstring): ``tau = kp·e + (kd + b)·ė + ki·x_I + tau_ff``, delivered until the supply voltage
     (``tau <= stall - b·qdot``, ``b = stall/no_load_speed``) or the current limit (``|tau| <= stall``) bounds it; the
     integral ``x_I`` of the position error is clamped to ``± stall/ki`` and, as MuJoCo's activation with ``actearly``,
     taken after this step's update."""

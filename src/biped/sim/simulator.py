@@ -369,7 +369,8 @@ class Simulator:
 
     def step(self, command: ArrayLike, n: int = 1) -> None:
         """Hold the servos' torque feed-forwards (N·m) for ``n`` physics steps: with zero servo gains
-        (:func:`~biped.robot.mjcf.set_servo_gains`), a torque command that the motor delivers within its limits.
+        (:func:`~biped.robot.mjcf.set_servo_gains`), a voltage (PWM) command in units of stall torque, less the
+        motor's back-EMF, within its limits.
         :class:`biped.control.servo.JointServos` drives the servos as position servos instead."""
         self.data.ctrl[self._servo_ff] = command
         self.advance(n)
