@@ -134,7 +134,7 @@ def walk(robot: RobotConfig, gains: PIDGains, duration: float, controller: str) 
         else:
             sim.step(pid(q_ref[k], sim.joint_pos(), qd_ref[k], sim.joint_vel()))
         rec.record(sim, q_ref[k + 1], qd_ref[k + 1])
-        if fall_reason(sim, gait.hip_height) is not None:
+        if fall_reason(sim, gait.hip_height(robot)) is not None:
             fell_at = sim.time
             break
     window = (planned.walking_window[0] - 0.1, planned.walking_window[1] + 0.1)

@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def _sweep(config: Path, seeds: str, timesteps: int, sets: list[str], out: Path) -> dict[str, Any]:
     exe = Path(sys.executable).with_name("biped")
     argv = [str(exe), "sweep", str(config), "--seeds", seeds, "--set", f"timesteps={timesteps}", "--set"]
-    argv += [f"eval_freq={timesteps}", "--set", "time_limit_s=null", "--out", str(out), "--no-progress"]
+    argv += [f"eval_freq={timesteps}", "--out", str(out), "--no-progress"]
     for kv in sets:
         argv += ["--set", kv]
     t0 = time.perf_counter()

@@ -127,8 +127,9 @@ def test_duration_sets_the_number_of_cycles() -> None:
 def test_unreachable_stride_fails_before_simulation_naming_the_limit(robot: RobotConfig) -> None:
     with pytest.raises(GaitError, match=r"stride_length = 0.9 m is out of reach.*at most 0\.\d+ m"):
         make_gait(robot, _with(stride_length=0.9), 20.0)
-    with pytest.raises(GaitError, match="hip_height"):
-        make_gait(robot, _with(hip_height=0.7), 20.0)
+    straight = r"stride_length = 0.3 m is out of reach \(hip height 0.639 m.*at most 0\.0\d+ m"
+    with pytest.raises(GaitError, match=straight):  # nearly straight legs: only a short stride
+        make_gait(robot, _with(hip_height_ratio=0.999), 20.0)
 
 
 def test_gait_params_reject_bad_values() -> None:

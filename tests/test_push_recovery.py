@@ -278,7 +278,7 @@ def test_the_recovery_config_is_the_push_fine_tuning_plus_trials() -> None:
     for c in (push, rec):
         c["env"]["task"]["randomization"]["push"].pop("impulse")
         c["env"].pop("episode_duration")
-        c.pop("timesteps"), c.pop("time_limit_s")
+        c.pop("timesteps")
     assert rec == push  # nothing else differs
 
 

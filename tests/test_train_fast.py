@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import time
 import zipfile
 from pathlib import Path
 
@@ -163,23 +162,6 @@ def test_the_run_and_its_policies_keep_the_robot_they_trained_on(
     train(tiny(timesteps=60), plain, progress=False)
     pinned = yaml.safe_load((plain / "config.yaml").read_text())["env"]["robot"]
     assert pinned == load_robot().model_dump()  # the default robot, written out in full
-
-
-def test_a_time_limit_ends_the_run_as_finished(tmp_path: Path) -> None:
-    run = tmp_path / "run"
-    train(tiny("ddpg", timesteps=100_000, time_limit_s=1.0, eval_freq=100_000), run, progress=False)
-    info = json.loads((run / "run.json").read_text())
-    assert info["status"] == "finished" and (run / "final_model.zip").is_file()
-    assert 0 < info["timesteps"] < 100_000 and 1.0 <= info["wall_s_total"] < 60.0
-    # resuming a run that is out of time trains no further
-    resume(run, progress=False)
-    again = json.loads((run / "run.json").read_text())
-    assert again["timesteps"] == info["timesteps"] and again["status"] == "finished"
-    # the limit counts from the command's start: a command that spent its budget starting up trains (almost) nothing
-    late = tmp_path / "late"
-    train(tiny("ddpg", timesteps=100_000, time_limit_s=30.0), late, progress=False, started=time.time() - 40.0)
-    info = json.loads((late / "run.json").read_text())
-    assert info["status"] == "finished" and info["timesteps"] <= 2 and info["wall_s_total"] >= 40.0
 
 
 def test_a_resumed_run_keeps_its_evaluations_aligned_when_a_kill_cut_one_short(tmp_path: Path) -> None:

@@ -25,6 +25,25 @@ def walk(robot: RobotConfig) -> WalkResult:
     return run_walk(robot, load_gait(), load_gains(), duration=SHORT)
 
 
+@pytest.mark.parametrize("scale", [0.85, 1.15])
+def test_the_gait_follows_legs_of_another_length(robot: RobotConfig, scale: float) -> None:
+    """The gait's hip height is a share of the legs: on thighs and shanks 15 % shorter or longer the same gait
+    config walks with the hips at that share of the new legs, and tracks as well."""
+    d = robot.dimensions.model_copy(
+        update={
+            "thigh_length": scale * robot.dimensions.thigh_length,
+            "shank_length": scale * robot.dimensions.shank_length,
+        }
+    )
+    other = robot.model_copy(update={"dimensions": d})
+    gait = load_gait()
+    res = run_walk(other, gait, load_gains(), duration=SHORT)
+    assert not res.metrics["fell"], res.metrics["fall_reason"]
+    assert res.metrics["commanded"]["hip_height_m"] == pytest.approx(gait.hip_height_ratio * other.leg_length)
+    assert other.leg_length == pytest.approx(scale * 0.6 + 0.04)
+    assert max(res.metrics["rmse_rad"].values()) < 0.05
+
+
 def test_short_walk_stays_up_and_tracks_within_the_paper_bound(walk: WalkResult) -> None:
     m = walk.metrics
     assert not m["fell"], m["fall_reason"]
@@ -90,7 +109,7 @@ def test_free_mount_walk_falls_and_reports_when_and_why(robot: RobotConfig) -> N
     assert m["duration_s"] == pytest.approx(res.fall_time - traj.t[0])
     roll, pitch = _roll_pitch(traj.waist_quat)
     tilt = np.maximum(np.abs(roll), np.abs(pitch))
-    low = traj.waist_pos[:, 2] < FALL_HEIGHT_FRACTION * gait.hip_height
+    low = traj.waist_pos[:, 2] < FALL_HEIGHT_FRACTION * gait.hip_height(robot)
     fallen = (tilt > FALL_TILT_RAD) | low
     if res.fall_reason.startswith("waist tilted"):
         assert tilt[-1] > FALL_TILT_RAD

@@ -28,7 +28,7 @@ from biped.envs.walk_rewards import WALK_TERM_KEYS, walk_total
 from biped.errors import ConfigError
 from biped.eval.walk import run_walk
 from biped.gait.params import load_gait
-from biped.robot.config import RobotConfig
+from biped.robot.config import RobotConfig, load_robot
 from biped.sim.engines import Physics
 from biped.sim.simulator import Simulator
 from conftest import mj
@@ -433,6 +433,16 @@ def test_walking_task_trains_saves_resumes_and_evaluates(tmp_path: Path, capsys:
     ep = m["per_episode"][0]
     assert ep["command_mps"] == 0.1 and len(ep["pushes"]) == 1 and abs(ep["pushes"][0][1]) == 1.0
     assert "walking phase" in out
+    # provenance: the zip says which command, commit, config, robot and gait made it, and biped eval prints it
+    from biped.rl.algos import read_model_info
+    from biped.rl.provenance import git_commit
+
+    prov = read_model_info(zip_).provenance
+    assert prov is not None and prov["command"].startswith("biped train --config ")
+    assert prov["resumed"] == [f"biped train --resume {run} --timesteps 192 --no-progress"]
+    assert prov["commit"] == git_commit() and prov["config"]["env"]["gait"] == load_gait().model_dump(mode="json")
+    assert prov["config"]["env"]["robot"]["dimensions"]["thigh_length"] == 0.3
+    assert f"trained by: {prov['command']}" in out and "hips at 0.9375 of the straight leg" in out
     # the spline + PID walk alone under the same conditions: the zero residual, whatever the policy would do
     argv = ["eval", zip_, "--episodes", "1", "--speed", "0.1", "--spline-only", "--no-video", "--out", str(ev)]
     code, out, err = run_cli(argv, capsys)
@@ -465,6 +475,14 @@ def _fine_tune_starts_from_the_weights(tmp_path: Path, source: Path, capsys: pyt
     run = tmp_path / "fine"
     code, _, err = run_cli(["train", "--config", str(tmp_path / "other.yaml"), "--out", str(run)], capsys)
     assert_one_line_error(code, err, "observation_space has shape")
+    assert not run.exists()
+    robot = load_robot().model_dump(mode="json")  # the same spaces on legs 10 % shorter: another robot
+    robot["dimensions"]["thigh_length"] = robot["dimensions"]["shank_length"] = 0.27
+    data = yaml.safe_load(walk_config(tmp_path).read_text())
+    data["init_from"], data["env"]["robot"] = str(source), robot
+    (tmp_path / "shorter.yaml").write_text(yaml.safe_dump(data))
+    code, _, err = run_cli(["train", "--config", str(tmp_path / "shorter.yaml"), "--out", str(run)], capsys)
+    assert_one_line_error(code, err, "trained on another robot")
     assert not run.exists()
 
 

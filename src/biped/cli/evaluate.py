@@ -124,6 +124,11 @@ def _eval(args: argparse.Namespace) -> int:
     if args.seed is not None and args.seed < 0:
         raise ConfigError(f"--seed must be >= 0 (got {args.seed})")
     model_path = best_model_in(src) if src.is_dir() else src
+    if model_path.suffix == ".zip":
+        from biped.rl.algos import read_model_info
+        from biped.rl.provenance import describe
+
+        print("\n".join(describe(read_model_info(model_path).provenance)))
     robot = policy_robot(args)
     overrides: dict[str, object] = {}
     if args.duration is not None:

@@ -53,7 +53,8 @@ def main(argv: Sequence[str] | None = None) -> NoReturn:
     started = time.time()
     parser = build_parser()
     args = parser.parse_args(argv)
-    args.started = started  # when the command began (biped train's time limit counts from here)
+    args.started = started  # when the command began (a run's wall time counts from here)
+    args.argv = ["biped", *(sys.argv[1:] if argv is None else argv)]  # the command as typed (a model's provenance)
     handler: Handler = args.handler
     try:
         code = handler(args) or 0

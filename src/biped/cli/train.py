@@ -58,7 +58,9 @@ def _train(args: argparse.Namespace) -> int:
         given = (args.out, args.config, args.algo, args.seed, args.backend, args.envs, args.vec_env, args.robot)
         if any(a is not None for a in given) or args.set:
             raise ConfigError("--resume DIR takes its config from DIR; give only --timesteps with it")
-        path = resume(args.resume, timesteps=args.timesteps, progress=not args.no_progress, started=args.started)
+        path = resume(
+            args.resume, timesteps=args.timesteps, progress=not args.no_progress, started=args.started, argv=args.argv
+        )
     else:
         if args.out is None:
             raise ConfigError("--out DIR is required (or --resume DIR)")
@@ -76,6 +78,6 @@ def _train(args: argparse.Namespace) -> int:
         )
         if args.robot is not None:
             cfg = cfg.model_copy(update={"env": cfg.env.model_copy(update={"robot": robot_from(args)})})
-        path = train(cfg, args.out, progress=not args.no_progress, started=args.started)
+        path = train(cfg, args.out, progress=not args.no_progress, started=args.started, argv=args.argv)
     print(f"last checkpoint: {path}")
     return 0

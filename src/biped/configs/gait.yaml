@@ -4,7 +4,7 @@ stride_length: 0.30            # distance between two touchdowns of the same foo
 period: 1.30                   # one gait cycle = two steps
 double_support_fraction: 0.20  # share of the cycle with both feet down (two double-support phases)
 step_height: 0.03              # swing-foot clearance at mid-swing (sole above the floor)
-hip_height: 0.60               # hip axis above the floor (straight leg: 0.64); bent knees keep the IK regular
+hip_height_ratio: 0.9375        # hip axis height over the straight-leg height (0.60 m of 0.64 m); bent knees keep the IK regular
 waist_pitch: 0.0               # commanded waist pitch (+ = leaning forward); the stance hip holds it
 zmp_offset: 0.0                # planned ZMP ahead of the stance ankle during single support
 start_duration: 1.0            # standing double support before the first lift-off (the CoM gets going)

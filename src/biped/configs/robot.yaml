@@ -48,7 +48,7 @@ joints:
 
 # Physics step of the MuJoCo model (implicitfast integrator; the servo's P and D are integrated implicitly).
 simulation:
-  timestep: 0.002         # s (benchmarks/bench_timestep.py: the walk holds at 2 ms as at 1 ms)
+  timestep: 0.002         # s (benchmarks/bench_servo.py: the dcmotor servo walks at 2 ms as at 1 ms)
 
 contact:
   friction: 1.0         # floor sliding friction (the RL env randomizes it per episode)

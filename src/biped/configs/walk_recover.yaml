@@ -17,7 +17,7 @@ env:
   episode_duration: 10.0          # one push per walk, tried recovery.trials times
   task:
     command: {low: 0.0, high: 0.5, levels: 11}     # m/s, one reference gait per level; 0.23 = configs/gait.yaml
-    fast_gait: {speed: 0.5, period: 1.2, hip_height: 0.56, double_support_fraction: 0.1, start_duration: 1.5}
+    fast_gait: {speed: 0.5, period: 1.2, hip_height_ratio: 0.875, double_support_fraction: 0.1, start_duration: 1.5}
     action: {mode: residual, bound: [0.5, 0.3, 0.3], timing: 0.5}   # rad at |a| = 1 (hip, knee, ankle); clock pace ±50 %
     observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock,
                   gait_ref]
@@ -46,4 +46,3 @@ eval_freq: 50000
 eval_episodes: 5
 eval_seed: 1000000
 torch_threads: 1
-time_limit_s: 3600           # 60 min of fine-tuning

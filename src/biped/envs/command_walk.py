@@ -98,7 +98,7 @@ def reference_gait(
         speed,
         f.speed,
         f.period,
-        f.hip_height,
+        f.hip_height_ratio,
         f.double_support_fraction,
         f.start_duration,
     )

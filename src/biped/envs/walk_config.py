@@ -70,7 +70,7 @@ class FastGaitConfig(StrictModel):
 
     speed: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
     period: Annotated[float, Field(gt=0.2, le=10.0)] = 1.2
-    hip_height: Annotated[float, Field(gt=0.2, le=1.0)] = 0.56
+    hip_height_ratio: Annotated[float, Field(gt=0.3, lt=1.0)] = 0.875  # of the straight-leg height: 0.56 m here
     double_support_fraction: Annotated[float, Field(ge=0.05, le=0.8)] = 0.1
     start_duration: Annotated[float, Field(ge=0.2, le=10.0)] = 1.5
 

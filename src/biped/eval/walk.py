@@ -115,7 +115,7 @@ def run_walk(
     for k in range(n_steps):
         ff = None if tau_ff_all is None else tau_ff_all[k]
         servos.track(q_ref_all[k], qd_ref_all[k], 1, ff)
-        reason = fall_reason(sim, planned.params.hip_height)
+        reason = fall_reason(sim, planned.params.hip_height(robot))
         if reason is not None and not sim.is_finite():
             fall_time = (k + 1) * dt
             break  # nothing after a blow-up is worth recording
@@ -140,7 +140,7 @@ def run_walk(
         "stride_length_m": planned.params.stride_length,
         "period_s": planned.params.period,
         "speed_mps": planned.params.speed,
-        "hip_height_m": planned.params.hip_height,
+        "hip_height_m": planned.params.hip_height(robot),
         "duration_s": duration,
     }
     metrics["setup"] = {

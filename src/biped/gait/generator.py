@@ -108,8 +108,8 @@ def _replace(gait: GaitParams, **update: float) -> GaitParams:
 
 
 def check_workspace(robot: RobotConfig, gait: GaitParams) -> None:
-    """Raise :class:`GaitError` naming ``stride_length`` (with the longest reachable one) or ``hip_height`` when the
-    cycle's foot path leaves the workspace (``check_foot_path``)."""
+    """Raise :class:`GaitError` naming ``stride_length`` (with the longest reachable one) or ``hip_height_ratio``
+    when the cycle's foot path leaves the workspace (``check_foot_path``)."""
     problem = _check_cycle(robot, gait)
     if problem is None:
         return
@@ -123,11 +123,12 @@ def check_workspace(robot: RobotConfig, gait: GaitParams) -> None:
             else:
                 hi = mid
         raise GaitError(
-            f"stride_length = {gait.stride_length} m is out of reach (hip_height {gait.hip_height} m, "
+            f"stride_length = {gait.stride_length} m is out of reach (hip height {gait.hip_height(robot):.3f} m, "
             f"step_height {gait.step_height} m): at most {lo:.3f} m; {problem}"
         )
     raise GaitError(
-        f"hip_height = {gait.hip_height} m with step_height = {gait.step_height} m leaves no reachable gait "
+        f"hip_height_ratio = {gait.hip_height_ratio} ({gait.hip_height(robot):.3f} m) with step_height = "
+        f"{gait.step_height} m leaves no reachable gait "
         f"(straight leg {robot.leg_length:.3f} m): {problem}"
     )
 
@@ -208,8 +209,6 @@ def make_gait(robot: RobotConfig, gait: GaitParams, duration: float, zmp_iterati
     """
     if not (math.isfinite(duration) and duration > 0):
         raise GaitError(f"duration must be a finite number > 0 s (got {duration})")
-    if gait.hip_height >= robot.leg_length:
-        raise GaitError(f"hip_height = {gait.hip_height} m must be < the straight-leg height {robot.leg_length:.3f} m")
     check_workspace(robot, gait)
     n_cycles = cycles_for(gait, duration)
     correction = None

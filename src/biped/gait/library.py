@@ -52,7 +52,7 @@ def gait_params_for_speed(
     speed: float,
     fast_speed: float,
     fast_period: float,
-    fast_hip_height: float,
+    fast_hip_height_ratio: float,
     fast_double_support: float,
     fast_start: float,
 ) -> GaitParams:
@@ -71,7 +71,7 @@ def gait_params_for_speed(
         update={
             "period": period,
             "stride_length": speed * period,
-            "hip_height": base.hip_height + a * (fast_hip_height - base.hip_height),
+            "hip_height_ratio": base.hip_height_ratio + a * (fast_hip_height_ratio - base.hip_height_ratio),
             "double_support_fraction": base.double_support_fraction
             + a * (fast_double_support - base.double_support_fraction),
             "start_duration": base.start_duration + a * (fast_start - base.start_duration),

@@ -9,6 +9,7 @@ from pydantic import Field
 
 from biped.configio import StrictModel, load_yaml
 from biped.paths import CONFIG_DIR
+from biped.robot.config import RobotConfig
 
 DEFAULT_GAIT_FILE = CONFIG_DIR / "gait.yaml"
 
@@ -28,8 +29,10 @@ class GaitParams(StrictModel):
     """Share of the cycle during which both feet are on the ground."""
     step_height: Annotated[float, Field(gt=0.0, le=0.2)] = 0.03
     """Clearance of the swing sole at mid-swing."""
-    hip_height: Annotated[float, Field(gt=0.2, le=1.0)] = 0.60
-    """Hip axis above the floor while walking; the robot's straight-leg height is ``RobotConfig.leg_length``."""
+    hip_height_ratio: Annotated[float, Field(gt=0.3, lt=1.0)] = 0.9375
+    """Hip axis above the floor while walking, as a share of the robot's straight-leg height
+    (``RobotConfig.leg_length``): 0.9375 is 0.60 m on the paper's legs (0.64 m). Stated relative to the legs, the
+    gait follows a changed robot; :meth:`hip_height` gives it in metres."""
     waist_pitch: Annotated[float, Field(ge=-0.5, le=0.5)] = 0.0
     """Commanded waist pitch (+ = nose down); it is passive and held by the stance hip."""
     zmp_offset: Annotated[float, Field(ge=-0.05, le=0.1)] = 0.0
@@ -42,6 +45,10 @@ class GaitParams(StrictModel):
     """Largest spacing of the joint keyframes (each phase is split evenly, phase boundaries are keyframes)."""
     knee: Literal["forward", "backward"] = "forward"
     """IK knee branch."""
+
+    def hip_height(self, robot: RobotConfig) -> float:
+        """The hip axis above the floor while walking on ``robot``, m."""
+        return self.hip_height_ratio * robot.leg_length
 
     @property
     def step_time(self) -> float:

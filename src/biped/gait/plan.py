@@ -164,11 +164,14 @@ class WalkPlan:
     @cached_property
     def com_height(self) -> float:
         """CoM height of the walking posture (both soles flat below the hips), the LIPM's ``z_c``, m."""
-        h, th = self.gait.hip_height, self.gait.waist_pitch
+        h, th = self.gait.hip_height(self.robot), self.gait.waist_pitch
         x, z, phi = hip_frame(0.0, 0.0, 0.0, h, th)
         q_leg = leg_ik_unchecked(self.robot, x, z, phi, self.gait.knee)
         if not np.all(np.isfinite(q_leg)):
-            raise GaitError(f"hip_height = {h} m is out of reach: the legs reach {self.robot.leg_length:.3f} m at most")
+            raise GaitError(
+                f"hip_height_ratio = {self.gait.hip_height_ratio} ({h:.3f} m) is out of reach: the legs reach "
+                f"{self.robot.leg_length:.3f} m at most"
+            )
         return float(com_position(self.robot, 0.0, h, th, np.concatenate([q_leg, q_leg]))[1])
 
     @cached_property
@@ -276,7 +279,7 @@ class WalkPlan:
         ``wz``: the waist height per sample (None: the gait's hip height)."""
         g = self.gait
         if wz is None:
-            wz = np.full(com_x.shape, g.hip_height)
+            wz = np.full(com_x.shape, g.hip_height(self.robot))
         th = np.full(com_x.shape, g.waist_pitch)
 
         def com_of(wx: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -334,7 +337,7 @@ class WalkPlan:
             foot_z=fz,
             com_x=com_x,
             waist_x=wx,
-            waist_z=np.full(t.shape, g.hip_height),
+            waist_z=np.full(t.shape, g.hip_height(self.robot)),
             pitch=np.full(t.shape, g.waist_pitch),
             zmp=np.asarray(zmp, dtype=float),
         )

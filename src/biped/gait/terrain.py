@@ -11,7 +11,7 @@ How it differs from the flat walk (:func:`biped.gait.generator.make_gait`):
 - **Swing**: from the old to the new foothold height, climbing in the first 40 % of the swing when stepping up,
   descending in the last 40 % when stepping down, plus the gait's ``step_height`` of clearance; a dense check
   proves the sole clears every step edge on the way.
-- **Waist**: level (the gait's ``waist_pitch``) at ``hip_height`` above the ground's mean height over one step
+- **Waist**: level (the gait's ``waist_pitch``) at the gait's hip height above the ground's mean height over one step
   around the planned CoM (a ramp up a staircase, the incline itself on a slope).
 - **Reference**: one clamped cubic spline through IK keyframes of the whole walk (the terrain is not periodic).
   The CoM plan is the flat walk's (LIPM with its whole-body ZMP correction): on these grades the CoM's vertical
@@ -85,7 +85,7 @@ class TerrainPlan(WalkPlan):
     def waist_height(self, com_x: ArrayLike) -> NDArray[np.float64]:
         """The gait's hip height above the ground's mean over one step around ``com_x``, m."""
         mean = np.interp(np.asarray(com_x, dtype=float), self._mean_x, self._mean_z)
-        out: NDArray[np.float64] = self.gait.hip_height + mean
+        out: NDArray[np.float64] = self.gait.hip_height(self.robot) + mean
         return out
 
     def terrain_feet(
@@ -218,7 +218,7 @@ def _best_offset(
     return float(candidates[i]), float(margin[i])
 
 
-def _candidate_gaits(base: GaitParams, terrain: Terrain) -> list[GaitParams]:
+def _candidate_gaits(robot: RobotConfig, base: GaitParams, terrain: Terrain) -> list[GaitParams]:
     """The gaits to try, in order: the base gait; on stairs, one tread per step, then two steps per tread, each
     also with the hips lower (a longer reach)."""
     if not isinstance(terrain, Stairs):
@@ -228,7 +228,8 @@ def _candidate_gaits(base: GaitParams, terrain: Terrain) -> list[GaitParams]:
         if abs(stride - base.stride_length) < 1e-9 or stride > 1.0:
             continue
         for drop in STAIR_HIP_DROPS:
-            out.append(base.model_copy(update={"stride_length": stride, "hip_height": base.hip_height - drop}))
+            lower = base.hip_height_ratio - drop / robot.leg_length
+            out.append(base.model_copy(update={"stride_length": stride, "hip_height_ratio": lower}))
     return out
 
 
@@ -311,7 +312,7 @@ def _build(
     robot: RobotConfig, gait: GaitParams, duration: float, terrain: Terrain, flats: dict[str, Gait | GaitError]
 ) -> TerrainGait:
     problems = []
-    for g in _candidate_gaits(gait, terrain):
+    for g in _candidate_gaits(robot, gait, terrain):
         try:
             plan, margin = _plan_terrain(robot, g, duration, terrain, flats)
             t_keys = plan.keyframe_times()

@@ -32,8 +32,10 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from biped.configio import validate
 from biped.envs import make_task_env
 from biped.errors import BipedError, ConfigError
+from biped.gait.params import GaitParams, load_gait
 from biped.rl.config import ALGOS, BACKENDS, Algo, Backend, NoiseConfig, TrainConfig, VecEnvKind
-from biped.robot.config import RobotConfig
+from biped.rl.provenance import PROVENANCE_ATTR
+from biped.robot.config import RobotConfig, load_robot
 
 ALGO_CLASSES: dict[Algo, type[BaseAlgorithm]] = {"ddpg": DDPG, "td3": TD3, "sac": SAC, "ppo": PPO}
 #: Name of the extra attribute saved in every zip: the env keywords the policy was trained with.
@@ -222,6 +224,18 @@ def copy_weights(model: BaseAlgorithm, source: str | Path) -> None:
     algo, backend = getattr(model, ALGO_ATTR, None), getattr(model, BACKEND_ATTR, None)
     if (info.algo, info.backend) != (algo, backend):
         raise ModelFileError(f"{source}: a {info.backend} {info.algo} model cannot start a {backend} {algo} run")
+    ours = env_kwargs_from_json(getattr(model, ENV_KWARGS_ATTR, {}), "this run")
+    pairs: list[tuple[str, Any, Any]] = [
+        ("robot", ours.get("robot") or load_robot(), info.env_kwargs.get("robot") or load_robot())
+    ]
+    if "task" in info.env_kwargs:  # the walking task's reference gait (the paper's task has none)
+        pairs.append(("gait", ours.get("gait") or load_gait(), info.env_kwargs.get("gait") or load_gait()))
+    for key, mine, theirs in pairs:
+        if mine != theirs:
+            raise ModelFileError(
+                f"{source}: it was trained on another {key} than this run's (init_from and --resume need the same "
+                f"{key}; train this one from scratch)"
+            )
     src = algo_classes(info.backend)[info.algo].load(source, device="cpu")
     for name in ("observation_space", "action_space"):
         a, b = getattr(src, name), getattr(model, name)
@@ -251,7 +265,7 @@ def save_model(model: BaseAlgorithm, path: str | Path) -> Path:
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     tmp = p.with_name(f".{p.stem}.tmp.zip")
-    model.save(tmp, include=[ALGO_ATTR, BACKEND_ATTR, ENV_KWARGS_ATTR])
+    model.save(tmp, include=[ALGO_ATTR, BACKEND_ATTR, ENV_KWARGS_ATTR, PROVENANCE_ATTR])
     tmp.replace(p)
     return p
 
@@ -291,6 +305,7 @@ class ModelInfo:
     algo: Algo
     backend: Backend
     env_kwargs: dict[str, Any]
+    provenance: dict[str, Any] | None = None  # biped.rl.provenance: command, version, commit, config
 
 
 def read_model_info(path: str | Path) -> ModelInfo:
@@ -317,7 +332,9 @@ def read_model_info(path: str | Path) -> ModelInfo:
         algo = next((a for a in ("sac", "td3", "ppo") if f".{a}." in module), None)
     if algo is None:
         raise ModelFileError(f"{p}: not a DDPG, TD3, SAC or PPO model")
-    return ModelInfo(algo, backend, env_kwargs_from_json(data.get(ENV_KWARGS_ATTR) or {}, str(p)))
+    prov = data.get(PROVENANCE_ATTR)
+    env_kwargs = env_kwargs_from_json(data.get(ENV_KWARGS_ATTR) or {}, str(p))
+    return ModelInfo(algo, backend, env_kwargs, prov if isinstance(prov, dict) else None)
 
 
 def env_kwargs_from_json(raw: dict[str, Any], where: str) -> dict[str, Any]:
@@ -332,8 +349,23 @@ def env_kwargs_from_json(raw: dict[str, Any], where: str) -> dict[str, Any]:
     if isinstance(env_kwargs.get("task"), dict):
         from biped.envs.walk_config import WalkTaskConfig
 
-        env_kwargs["task"] = validate(WalkTaskConfig, env_kwargs["task"], f"{where}: task")
+        robot = env_kwargs.get("robot")
+        leg = robot.leg_length if isinstance(robot, RobotConfig) else load_robot().leg_length
+        env_kwargs["task"] = validate(WalkTaskConfig, _with_relative_heights(env_kwargs["task"], leg), f"{where}: task")
+    if isinstance(env_kwargs.get("gait"), dict):
+        env_kwargs["gait"] = validate(GaitParams, env_kwargs["gait"], f"{where}: gait")
     return env_kwargs
+
+
+def _with_relative_heights(task: dict[str, Any], leg_length: float) -> dict[str, Any]:
+    """A stored walking task whose fast gait states its hip height in metres (models saved before the gait's heights
+    became shares of the legs) with that height as the share ``hip_height_ratio`` of ``leg_length``."""
+    fast = task.get("fast_gait")
+    if not isinstance(fast, dict) or "hip_height" not in fast:
+        return task
+    fast = dict(fast)
+    fast["hip_height_ratio"] = float(fast.pop("hip_height")) / leg_length
+    return {**task, "fast_gait": fast}
 
 
 #: The supply voltage of the servo that robot descriptions saved before the servo became MuJoCo's ``dcmotor`` were

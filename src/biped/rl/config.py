@@ -16,6 +16,7 @@ from pydantic import Field, model_validator
 from biped.configio import StrictModel, load_yaml, validate
 from biped.envs.walk_config import WalkTaskConfig
 from biped.errors import ConfigError
+from biped.gait.params import GaitParams
 from biped.io import atomic_write_text
 from biped.paths import CONFIG_DIR, MODELS_DIR
 from biped.robot.config import RobotConfig
@@ -93,6 +94,9 @@ class EnvConfig(StrictModel):
     robot: RobotConfig | None = None
     # The walking task (biped.envs.walk_config); None: the paper's task.
     task: WalkTaskConfig | None = None
+    # The walking task's reference gait at its nominal speed (biped.gait.params). None: the packaged
+    # configs/gait.yaml, written in full into the run's config.yaml when training starts, as the robot is.
+    gait: GaitParams | None = None
     # The ground, KIND:PARAMS (biped.terrain: slope:5, stairs:0.03:0.25, rough:0.01:0.2, patches:0.3:0.5); None: flat.
     terrain: str | None = None
 
@@ -112,6 +116,8 @@ class EnvConfig(StrictModel):
                 if getattr(self, name) != default:
                     raise ValueError(f"env.{name} belongs to the paper's task; the walking task's is in env.task")
             self._bound_fits_joints(self.task)
+        elif self.gait is not None:
+            raise ValueError("env.gait is the walking task's reference gait; the paper's task has none (set env.task)")
         return self
 
     def _bound_fits_joints(self, task: WalkTaskConfig) -> None:
@@ -134,6 +140,7 @@ class EnvConfig(StrictModel):
                 "friction_range": (self.friction_low, self.friction_high),
                 "episode_duration": self.episode_duration,
                 **({} if self.robot is None else {"robot": self.robot}),
+                **({} if self.gait is None else {"gait": self.gait}),
                 **({} if self.terrain is None else {"terrain": self.terrain}),
             }
         return {
@@ -208,10 +215,6 @@ class TrainConfig(StrictModel):
     eval_episodes: PosInt = 5
     eval_seed: Annotated[int, Field(ge=0)] = 1_000_000  # seed of the first evaluation episode, every time
     torch_threads: PosInt = 1  # PyTorch threads; 1 also makes JAX (sbx) compute on one thread
-    # Stop when the run's wall time (summed over its sessions, each counted from its command's start: imports, gait
-    # planning and JIT included) reaches this, s; the run then counts as finished with the steps it has. None: only
-    # `timesteps` ends it.
-    time_limit_s: PosFloat | None = None
     # Start from this policy's weights instead of a fresh network (fine-tuning): a model zip's path, or the name of
     # a shipped one in biped/models (``walk.zip``). Same algorithm, backend, observation and action spaces.
     init_from: str | None = None

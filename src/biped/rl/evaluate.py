@@ -247,9 +247,9 @@ class ZeroResidual:
 
 def _describe(env_kwargs: dict[str, Any]) -> dict[str, Any]:
     out = dict(env_kwargs)
-    task = out.get("task")
-    if task is not None and hasattr(task, "model_dump"):
-        out["task"] = task.model_dump(mode="json")
+    for key in ("task", "gait"):
+        if hasattr(out.get(key), "model_dump"):
+            out[key] = out[key].model_dump(mode="json")
     if isinstance(out.get("robot"), RobotConfig):
         out["robot"] = out["robot"].name
     elif isinstance(out.get("robot"), dict):

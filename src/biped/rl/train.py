@@ -35,6 +35,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from biped.errors import BipedError
+from biped.gait.params import load_gait
 from biped.io import write_json
 from biped.rl.algos import (
     ALGO_CLASSES,
@@ -59,6 +60,7 @@ from biped.rl.callbacks import (
     save_checkpoint,
 )
 from biped.rl.config import ON_POLICY, TrainConfig, init_model_path, load_train_config, save_config
+from biped.rl.provenance import PROVENANCE_ATTR, command_line, provenance
 from biped.rl.signals import graceful_stop
 from biped.robot.config import load_robot
 
@@ -172,9 +174,6 @@ def _callbacks(
         ),
         StopFlagCallback(stop),
     ]
-    if cfg.time_limit_s is not None:
-        limit = cfg.time_limit_s
-        cbs.append(StopFlagCallback(lambda: log.wall_total() >= limit))
     if progress:
         cbs.append(ProgressBarCallback(cfg.timesteps))
     return cbs + extra
@@ -185,8 +184,6 @@ def _learn(
 ) -> Path:
     """Train up to ``cfg.timesteps`` in total; on a stop request or at the end, checkpoint and return it."""
     remaining = cfg.timesteps - model.num_timesteps
-    if cfg.time_limit_s is not None and log.wall_before >= cfg.time_limit_s:
-        remaining = 0  # a resumed run already out of time
     with graceful_stop() as stop:
         try:
             if remaining > 0:
@@ -201,13 +198,10 @@ def _learn(
             if model.env is not None:
                 model.env.close()  # ends the subprocesses of a SubprocVecEnv
         steps = save_checkpoint(model, out / "checkpoints", cfg.keep_buffers)
-        out_of_time = cfg.time_limit_s is not None and log.wall_total() >= cfg.time_limit_s
-        done = steps >= cfg.timesteps or (out_of_time and stop.signal is None)
+        done = steps >= cfg.timesteps
         if done:
             save_model(model, out / FINAL_MODEL)
         log.update(steps, "finished" if done else "interrupted")
-        if out_of_time and stop.signal is None:
-            print(f"time limit of {cfg.time_limit_s:.0f} s reached at step {steps}")
         if stop.signal is not None:
             print(f"stopped by signal {stop.signal} at step {steps}; resume with: biped train --resume {out}")
     return checkpoint_paths(out / "checkpoints", steps)[0]
@@ -219,11 +213,13 @@ def train(
     progress: bool = True,
     started: float | None = None,
     callbacks: list[BaseCallback] | None = None,
+    argv: list[str] | None = None,
 ) -> Path:
     """Start a new run in ``out`` (which must not hold a run already). Returns the last checkpoint's model zip.
     ``started``: when the command began (``time.time()``; default now): the run's wall time, and so
     ``time_limit_s``, counts from there, start-up (imports, gait planning, JIT) included. ``callbacks``: more SB3
-    callbacks for the run (a sweep's progress report)."""
+    callbacks for the run (a sweep's progress report). ``argv``: the command that started the run, for its models'
+    provenance (default ``sys.argv``)."""
     started = time.time() if started is None else started
     out = Path(out)
     if (out / CONFIG_FILE).exists():
@@ -232,10 +228,13 @@ def train(
         vec_train_freq(cfg.hyper.train_freq, cfg.hyper.gradient_steps, cfg.n_envs)  # refuse before writing anything
     if cfg.env.robot is None:  # pin the physics the run trains on (config.yaml, and every model zip's env keywords)
         cfg = cfg.model_copy(update={"env": cfg.env.model_copy(update={"robot": load_robot()})})
+    if cfg.env.task is not None and cfg.env.gait is None:  # and the walking task's reference gait
+        cfg = cfg.model_copy(update={"env": cfg.env.model_copy(update={"gait": load_gait()})})
     init = None if cfg.init_from is None else init_model_path(cfg.init_from)
     seed_everything(cfg.seed, cfg.torch_threads)
     env = make_vec_env(cfg.env.env_kwargs(), cfg.n_envs, seed=cfg.seed, kind=cfg.vec_env)
     model = make_model(cfg, env, tensorboard_log=str(out / "tb"))
+    setattr(model, PROVENANCE_ATTR, provenance(cfg.model_dump(mode="json"), _versions(cfg.backend), argv))
     if init is not None:
         try:
             copy_weights(model, init)
@@ -254,6 +253,7 @@ def resume(
     progress: bool = True,
     started: float | None = None,
     callbacks: list[BaseCallback] | None = None,
+    argv: list[str] | None = None,
 ) -> Path:
     """Continue the run in ``out`` from its newest checkpoint (model + replay buffer); the step count continues.
     ``timesteps`` raises (or lowers) the run's total step budget; ``started`` and ``callbacks`` as in
@@ -279,6 +279,9 @@ def resume(
     if not on_policy:
         model.load_replay_buffer(buf_path)  # type: ignore[attr-defined]
     tag_model(model, cfg.algo, cfg.env.env_kwargs(), cfg.backend)
+    prov = dict(getattr(model, PROVENANCE_ATTR, None) or {})
+    prov["resumed"] = [*prov.get("resumed", []), command_line(argv)]  # the same run, continued by these commands
+    setattr(model, PROVENANCE_ATTR, prov)
     log = _RunLog(out, cfg, started)
     return _learn(model, cfg, out, log, progress, callbacks or [])
 

@@ -67,7 +67,7 @@ def _read_run(run_dir: Path) -> dict[str, Any]:
 
 
 class _Report(BaseCallback):
-    """Sends the trial's progress (0..1: steps of its budget, or wall time of its time limit) to the driver."""
+    """Sends the trial's progress (0..1: steps of its budget) to the driver."""
 
     def __init__(self, send: Any, name: str, cfg: TrainConfig, t0: float, wall_before: float) -> None:
         super().__init__()
@@ -78,10 +78,7 @@ class _Report(BaseCallback):
         now = time.time()
         if now - self.last >= REPORT_EVERY_S:
             self.last = now
-            frac = self.num_timesteps / self.cfg.timesteps
-            if self.cfg.time_limit_s is not None:
-                frac = max(frac, (self.wall_before + now - self.t0) / self.cfg.time_limit_s)
-            self.send(self.name, min(frac, 1.0))
+            self.send(self.name, min(self.num_timesteps / self.cfg.timesteps, 1.0))
         return True
 
 
