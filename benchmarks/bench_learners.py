@@ -260,14 +260,14 @@ def main() -> None:
 
     cfg = load_train_config(args.config).model_copy(update={"seed": args.seed})
     runs = {"sbx": run_sbx, "rsl_rl": run_rsl}
-    results = []
+    results: list[dict[str, Any]] = []
+    out = {"config": Path(args.config).name, "steps": args.steps, "seed": args.seed, "results": results}
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     for name in args.learners.split(","):
         print(f"{name}: {args.steps} steps of {Path(args.config).name}, seed {args.seed}", flush=True)
         results.append(runs[name](cfg, args.steps))
         print(f"{name}: {results[-1]['wall_s']} s, {results[-1]['train_steps_per_s']} steps/s training", flush=True)
-    out = {"config": Path(args.config).name, "steps": args.steps, "seed": args.seed, "results": results}
-    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
+        Path(args.json).write_text(json.dumps(out, indent=1) + "\n")  # each learner's as soon as it is measured
     _figure(results, Path(args.figure))
     print(f"wrote {args.json} and {args.figure}")
 

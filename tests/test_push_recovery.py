@@ -5,9 +5,7 @@ evaluated on the walking task itself."""
 from __future__ import annotations
 
 import json
-import sys
 import warnings
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -17,12 +15,9 @@ import yaml
 
 from biped.envs import RECOVERY_ENV_ID, WALK_ENV_ID, env_id_for, make_task_env
 from biped.envs.command_walk import BipedCommandWalkEnv
-from biped.envs.push_recovery import PushRecoveryEnv, walking_env_kwargs
+from biped.envs.push_recovery import PushRecoveryEnv
 from biped.envs.walk_config import NO_RANDOMIZATION, WalkTaskConfig, evaluation_task
 from biped.errors import ConfigError
-from biped.paths import MODELS_DIR
-from biped.rl.algos import load_policy, read_model_info, retag_model_file
-from conftest import load_benchmark
 from test_cli_rl import assert_one_line_error, run_cli
 from test_walk_task import nominal_task, walk_config
 
@@ -34,11 +29,9 @@ def recovery_env(
     impulse: tuple[float, float],
     trials: int = 3,
     after_s: float = 0.5,
-    backward_share: float = 0.5,
-    focus: dict[str, Any] | None = None,
 ) -> PushRecoveryEnv:
     push = {"per_episode": 1, "impulse": {"low": impulse[0], "high": impulse[1]}}
-    recovery = {"trials": trials, "after_s": after_s, "backward_share": backward_share, "focus": focus or {}}
+    recovery = {"trials": trials, "after_s": after_s}
     task = nominal_task(randomization={**NO_RANDOMIZATION.model_dump(), "push": push}, recovery=recovery)
     return PushRecoveryEnv(task=task, episode_duration=DURATION)
 
@@ -94,60 +87,6 @@ def test_trials_draw_new_pushes_from_the_push_range() -> None:
     assert len(set(impulses.tolist())) == 6 and {-1.0, 1.0} <= set(np.sign(impulses).tolist())
 
 
-@pytest.mark.parametrize(("share", "lo", "hi"), [(0.0, 0, 0), (0.8, 65, 95), (1.0, 100, 100)])
-def test_retried_pushes_are_backward_at_the_configured_share(share: float, lo: int, hi: int) -> None:
-    """``recovery.backward_share``: of 100 retried pushes (25 walks of 5 trials), as many backward as configured;
-    the walk's own pushes stay even."""
-    env = recovery_env((1.0, 1.0), trials=5, after_s=0.02, backward_share=share)
-    _, info = env.reset(seed=3)
-    first: list[float] = []
-    retried: list[float] = []
-    while len(retried) < 100:
-        (first if info["recovery"]["trial"] == 1 else retried).append(info["recovery"]["push"][1])
-        run_trial(env)
-        _, info = env.reset()
-    assert lo <= sum(i < 0 for i in retried) <= hi
-    assert 0 < sum(i < 0 for i in first) < len(first)
-
-
-@pytest.mark.parametrize("share", [0.0, 0.5, 1.0])
-def test_aimed_pushes_start_in_their_phase_window(share: float) -> None:
-    """``recovery.focus``: at share 1 every walk's push starts in the control step where the gait phase first
-    enters a configured window at or after its drawn time, and its retries there too; at share 0 no push is
-    moved; in between, some are."""
-    windows = [(0.5, 0.625), (0.125, 0.25)]
-    env = recovery_env((1.0, 1.0), trials=2, after_s=0.05, focus={"share": share, "phases": windows})
-    drawn = BipedCommandWalkEnv(task=env.base.task, episode_duration=DURATION)  # the same walks, never aimed
-    moved, seen = 0, set()
-    for seed in range(8):
-        _, info = env.reset(seed=seed)
-        _, plain = drawn.reset(seed=seed)
-        t_drawn = plain["randomization"]["pushes"][0][0]
-        phase_at = {}  # sim time at the start of each control step -> the gait phase there
-        action = np.zeros(env.base.n_actions, np.float32)
-        while True:
-            phase_at[round(env.base.sim.time, 6)] = env.base.gait.phase(env.base.reference_time)
-            _, _, terminated, truncated, info = env.step(action)
-            assert not terminated
-            if truncated:
-                break
-        t0 = info["recovery"]["push"][0]
-        assert env.base.pusher.pushes[0].t0 == t0 and info["randomization"]["pushes"] == [info["recovery"]["push"]]
-        if t0 != t_drawn:
-            moved += 1
-            inside = [w for w in windows if w[0] <= phase_at[round(t0, 6)] < w[1]]
-            assert t0 > t_drawn and inside
-            seen.add(inside[0])
-            # the first control step from the drawn time on that lies in the window
-            earlier = [t for t in phase_at if t_drawn - 1e-9 <= t < t0 - 1e-9]
-            assert all(not inside[0][0] <= phase_at[t] < inside[0][1] for t in earlier)
-        _, info = env.reset()
-        assert info["recovery"]["trial"] == 2 and info["recovery"]["push"][0] == t0  # the retry starts there too
-    assert (moved == 0) if share == 0.0 else (moved == 8 if share == 1.0 else 0 < moved < 8)
-    if share == 1.0:
-        assert seen == set(windows)
-
-
 def test_a_walk_that_falls_before_its_push_starts_afresh() -> None:
     env = recovery_env((1.0, 1.0), trials=3)
     _, info = env.reset(seed=0)
@@ -198,9 +137,6 @@ def test_the_recovery_block_selects_the_env_and_evaluation_drops_it() -> None:
         ({"trials": 0}, "recovery.trials"),
         ({"after_s": -1.0}, "recovery.after_s"),
         ({"trials": 2}, "per_episode = 1"),
-        ({"focus": {"share": 1.5}}, "recovery.focus.share"),
-        ({"focus": {"phases": [[0.6, 0.5]]}}, "recovery.focus.phases"),
-        ({"focus": {"phases": []}}, "recovery.focus.phases"),
     ],
 )
 def test_bad_recovery_config_is_one_line_and_exit_2(
@@ -215,7 +151,7 @@ def test_bad_recovery_config_is_one_line_and_exit_2(
 
 
 def test_recovery_training_runs_and_its_policy_is_evaluated_on_the_walking_task(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     path = walk_config(tmp_path, recovery={"trials": 2, "after_s": 0.5})
     data = yaml.safe_load(path.read_text())
@@ -240,25 +176,6 @@ def test_recovery_training_runs_and_its_policy_is_evaluated_on_the_walking_task(
     assert ep["fell"] or ep["length_steps"] == round(5 / 0.02)
     code, _, err = run_cli([*argv, "--duration", "3"], capsys)
     assert_one_line_error(code, err, "--duration must be in [4.5, 120.0]")
-    # shipped as the walking task's: 20-s walks, no recovery block, the weights byte for byte
-    trained, shipped = run / "checkpoints" / "step_1024.zip", tmp_path / "walk.zip"
-    monkeypatch.setattr(sys, "argv", ["push_probe.py", "as-walk", str(trained), "--out", str(shipped)])
-    assert load_benchmark("push_probe").main() == 0
-    info = read_model_info(shipped)
-    assert info.env_kwargs["episode_duration"] == 20.0 and info.env_kwargs["task"].recovery is None
-    assert env_id_for(info.env_kwargs) == WALK_ENV_ID
-    assert info.env_kwargs["task"].randomization == read_model_info(trained).env_kwargs["task"].randomization
-    with zipfile.ZipFile(trained) as a, zipfile.ZipFile(shipped) as b:
-        assert a.namelist() == b.namelist()
-        assert [n for n in a.namelist() if a.read(n) != b.read(n)] == ["data"]
-    (before, _), (after, _) = load_policy(trained), load_policy(shipped)
-    obs = np.random.default_rng(0).normal(size=(4, int(np.prod(before.observation_space.shape or ()))))
-    np.testing.assert_array_equal(after.predict(obs, deterministic=True)[0], before.predict(obs, deterministic=True)[0])
-    capsys.readouterr()
-    code, _, err = run_cli(["eval", str(shipped), "--episodes", "1", "--no-video", "--out", str(ev)], capsys)
-    assert code == 0, err
-    ep = json.loads((ev / "metrics.json").read_text())["per_episode"][0]
-    assert ep["fell"] or ep["length_steps"] == round(20.0 / 0.02)
 
 
 def test_the_recovery_config_is_the_push_fine_tuning_plus_trials() -> None:
@@ -269,8 +186,6 @@ def test_the_recovery_config_is_the_push_fine_tuning_plus_trials() -> None:
     assert rec["env"]["task"].pop("recovery") == {
         "trials": 4,
         "after_s": 2.5,
-        "backward_share": 0.5,
-        "focus": {"share": 0.0, "phases": ((0.0, 0.125), (0.5, 0.625))},
     }
     assert push["env"]["task"].pop("recovery") is None
     assert rec["env"]["task"]["randomization"]["push"]["impulse"] == {"low": 1.5, "high": 2.5}
@@ -280,56 +195,3 @@ def test_the_recovery_config_is_the_push_fine_tuning_plus_trials() -> None:
         c["env"].pop("episode_duration")
         c.pop("timesteps")
     assert rec == push  # nothing else differs
-
-
-def test_retagging_changes_the_env_and_nothing_else(tmp_path: Path) -> None:
-    src, dst = MODELS_DIR / "walk.zip", tmp_path / "walk.zip"
-    kwargs = read_model_info(src).env_kwargs
-    trained = {**kwargs, "task": kwargs["task"].model_copy(update={"recovery": {"trials": 4, "after_s": 2.5}})}
-    walking = walking_env_kwargs(trained, 12.0)
-    assert walking["task"].recovery is None and walking["episode_duration"] == 12.0
-    assert walking["task"].model_dump() == kwargs["task"].model_dump()
-    retag_model_file(src, dst, walking)
-    assert read_model_info(dst).env_kwargs["episode_duration"] == 12.0
-    with zipfile.ZipFile(src) as a, zipfile.ZipFile(dst) as b:
-        assert [n for n in a.namelist() if a.read(n) != b.read(n)] == ["data"]
-        old, new = json.loads(a.read("data")), json.loads(b.read("data"))
-    assert {k for k in old if old[k] != new[k]} == {"biped_env_kwargs"}
-
-
-def test_as_walk_mirror_sets_the_mirror_and_nothing_else(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
-) -> None:
-    before = read_model_info(MODELS_DIR / "walk.zip").env_kwargs["task"].model_dump()
-    half = "right_swing" if before["action"].pop("mirror") == "left_swing" else "left_swing"  # not the shipped one's
-    out = tmp_path / "mirrored.zip"
-    argv = ["push_probe.py", "as-walk", str(MODELS_DIR / "walk.zip"), "--out", str(out), "--mirror", half]
-    monkeypatch.setattr(sys, "argv", argv)
-    assert load_benchmark("push_probe").main() == 0
-    after = read_model_info(out).env_kwargs["task"].model_dump()
-    assert after["action"].pop("mirror") == half
-    assert after == before
-
-
-@pytest.mark.parametrize(
-    ("model", "out", "needle"),
-    [
-        ("ddpg_paper.zip", "x.zip", "no task"),  # a policy of another task
-        ("walk.zip", "a_file/x.zip", "a_file"),  # an --out that cannot be written: it names the path
-    ],
-)
-def test_as_walk_bad_input_is_one_line_and_exit_2(
-    tmp_path: Path,
-    capsys: pytest.CaptureFixture[str],
-    monkeypatch: pytest.MonkeyPatch,
-    model: str,
-    out: str,
-    needle: str,
-) -> None:
-    (tmp_path / "a_file").write_text("kept")
-    monkeypatch.setattr(
-        sys, "argv", ["push_probe.py", "as-walk", str(MODELS_DIR / model), "--out", str(tmp_path / out)]
-    )
-    assert load_benchmark("push_probe").main() == 2
-    assert_one_line_error(2, capsys.readouterr().err, needle)
-    assert sorted(f.name for f in tmp_path.iterdir()) == ["a_file"] and (tmp_path / "a_file").read_text() == "kept"

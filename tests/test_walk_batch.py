@@ -87,7 +87,7 @@ def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str,
 @pytest.mark.parametrize(
     ("update", "message"),
     [
-        ({"action": {"mode": "residual", "bound": [0.3, 0.3, 0.3], "mirror": "right_swing"}}, "no action.mirror"),
+        ({"recovery": {"trials": 2, "after_s": 0.5}, "randomization": {"push": {"per_episode": 1}}}, "recovery"),
         ({"randomization": {"payload": {"low": 0.0, "high": 1.0}}}, "no payload or incline"),
     ],
 )
@@ -95,7 +95,7 @@ def test_what_the_batch_does_not_run_is_one_line(update: dict[str, Any], message
     kwargs = _kwargs()
     task = kwargs["task"].model_dump()
     for key, value in update.items():
-        task[key] = {**task[key], **value} if isinstance(value, dict) else value
+        task[key] = {**(task[key] or {}), **value} if isinstance(value, dict) else value
     with pytest.raises(ConfigError, match=message):
         BatchedCommandWalk({**kwargs, "task": WalkTaskConfig.model_validate(task)}, 2)
 

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from biped.control.mirror import Mirror, in_mirrored_half
 from biped.envs.walk_config import ActionConfig
 from biped.gait.library import SampledGait
 from biped.robot import names
@@ -67,8 +66,6 @@ class HybridController:
         self.frame_skip = frame_skip
         self.bound = joint_bounds(action)
         self.n_actions = action.size
-        #: The mirror images of this layout's observation and action (used in the half-cycle ``action.mirror``).
-        self.mirror = Mirror(self.observation_names, self.n_actions)
         #: The pose the pure action is centred on (default: the gait's standing start).
         self.q_home = (gait.q[0] if q_home is None else q_home).copy()
         self.reset(gait, 0.0)
@@ -85,13 +82,6 @@ class HybridController:
     def reference_time(self) -> float:
         """Where the reference gait is now, s (the time since reset unless ``action.timing`` paced it)."""
         return (self.rk + self.rf) * self.gait.dt
-
-    @property
-    def mirrored(self) -> bool:
-        """Whether the policy sees the robot's mirror image now (and its action is mirrored back): the reference
-        clock is in the half-cycle ``action.mirror``."""
-        half = self.action.mirror
-        return half != "none" and in_mirrored_half(half, self.gait.phase(self.reference_time))
 
     @property
     def standing_reference(self) -> NDArray[np.float64]:
@@ -116,11 +106,8 @@ class HybridController:
         """The servo references of the next ``frame_skip`` physics steps for action ``a`` (clipped to [-1, 1]),
         ``(frame_skip, 6)`` each: the previous action's for ``latency_steps`` steps, then this one's, on the reference
         gait (residual, its clock advancing at the old then the new rate, interpolated between samples) or alone
-        (pure). In the mirrored half-cycle (:attr:`mirrored`) ``a`` is the policy's action on the mirror image and is
-        mirrored back first. Advances the reference clock and makes the (robot's) action the previous action."""
+        (pure). Advances the reference clock and makes the action the previous action."""
         a = np.minimum(np.maximum(np.asarray(a, dtype=np.float64), -1.0), 1.0)
-        if self.mirrored:
-            a = self.mirror.action(a)
         new, old, rate = self.action_offset(a[: names.N_JOINTS]), self.offset, self.clock_rate(a)
         n, d, g = self.frame_skip, latency_steps, self.gait
         offsets = np.empty((n, names.N_JOINTS))
@@ -147,7 +134,7 @@ class HybridController:
 
     def observation(self, readings: Readings) -> NDArray[np.float32]:
         """The actor's observation: the configured blocks in order, each scaled by :data:`OBS_SCALE` (the IMU
-        quaternion normalized); in the mirrored half-cycle (:attr:`mirrored`), its mirror image."""
+        quaternion normalized)."""
         parts: list[NDArray[np.float64]] = []
         for name in self.observation_names:
             if name in SENSOR_BLOCKS:
@@ -164,5 +151,4 @@ class HybridController:
             else:  # gait_ref
                 v = self.gait.q[min(self.rk, len(self.gait.q) - 1)]
             parts.append(v * OBS_SCALE.get(name, 1.0))
-        obs = np.concatenate(parts).astype(np.float32)
-        return self.mirror.observation(obs) if self.mirrored else obs
+        return np.concatenate(parts).astype(np.float32)

@@ -328,7 +328,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         t = sim.time
         prev_action = self.controller.prev_action
         q_refs, qd_refs = self.controller.targets(a, self._latency_steps)
-        a = self.controller.prev_action  # the robot's action (a mirrored half-cycle's is mirrored back)
+        a = self.controller.prev_action  # clipped to [-1, 1]
         if hook is None and not pusher.any_during(t, t + self.control_dt) and pusher.force == 0.0:
             servos.track_each(q_refs, qd_refs)
             self._k += self.frame_skip
@@ -404,7 +404,6 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         info["command_mps"] = self.command
         info["phase"] = self.gait.phase(self.reference_time)
         info["clock_rate"] = self.controller.rate
-        info["mirrored"] = self.controller.mirrored
         info["randomization"] = copy.deepcopy(self._randomization)  # each info its own (Gymnasium's rule)
         info["walking_speed_mps"] = self.walking_speed()
         return info

@@ -4,13 +4,11 @@ In the walking task a push is rare: two per 20-s episode, most of them weak, so 
 a few hundred pushes of the strength the evaluation asks a policy to survive. Here each walk has one push
 (``randomization.push`` with ``per_episode: 1``). The state just before it is kept (a copy of the env), and the push
 is tried ``recovery.trials`` times from that state, each trial with an impulse and sign drawn anew from
-``randomization.push`` (backward with chance ``recovery.backward_share``, even by default) and with fresh sensor
-noise. A trial ends ``recovery.after_s`` s after its push starts
-(truncated, so that a learner bootstraps the value of where it stands) or at a fall; then the next trial starts
-from the kept state, and after the last one a new walk starts with every randomization drawn anew. The walk up
-to the push is trained on as in the walking task, so the policy keeps walking. With ``recovery.focus`` a share of
-the walks aim their push at a part of the gait cycle (the first eighth of either swing by default, where the policy
-D2 fell from backward pushes): the push waits from its drawn time for the first control step in the window.
+``randomization.push`` (forward or backward with equal chance) and with fresh sensor noise. A trial ends
+``recovery.after_s`` s after its push starts (truncated, so that a learner bootstraps the value of where it stands)
+or at a fall; then the next trial starts from the kept state, and after the last one a new walk starts with every
+randomization drawn anew. The walk up to the push is trained on as in the walking task, so the policy keeps
+walking.
 
 Everything else (observation, action, reward, randomization, the fall test) is the walking task's:
 :class:`~biped.envs.command_walk.BipedCommandWalkEnv`, whose object this wrapper restores in place (its attributes
@@ -52,7 +50,6 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
         self._kept: tuple[BipedCommandWalkEnv, NDArray[np.float32]] | None = None  # the env before the push, its obs
         self._trial = 0
         self._push: Push | None = None
-        self._focus: tuple[float, float] | None = None  # the phase window this walk's push waits for, if aimed
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -67,7 +64,8 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
             base.np_random = np.random.default_rng(int(self._rng.integers(2**63)))  # fresh sensor noise
             assert self._push is not None
             p = base.task.randomization.push
-            impulse = float(self._rng.uniform(p.impulse.low, p.impulse.high)) * self._sign()
+            sign = float(self._rng.choice([-1.0, 1.0]))
+            impulse = float(self._rng.uniform(p.impulse.low, p.impulse.high)) * sign
             self._push = Push(self._push.t0, p.duration, impulse)
             self._apply(self._push)
             self._trial += 1
@@ -76,22 +74,10 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
         obs, info = base.reset(seed=seed, options=options)
         self._kept, self._trial = None, 1
         self._push = base.pusher.pushes[0] if base.pusher.pushes else None
-        focus, self._focus = self.recovery.focus, None
-        if focus.share > 0.0 and self._push is not None and self._rng.random() < focus.share:  # drawn only then
-            self._focus = focus.phases[int(self._rng.integers(len(focus.phases)))]
-            self._apply(None)  # until the window comes
         return obs, self._with_trial(info)
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         base, push = self.base, self._push
-        if push is not None and self._focus is not None:  # an aimed push not started yet
-            lo, hi = self._focus
-            if base.sim.time >= push.t0 - 1e-9 and lo <= base.gait.phase(base.reference_time) < hi:  # it starts now
-                push = self._push = Push(base.sim.time, push.duration, push.impulse)
-                self._apply(push)
-                self._focus = None
-            else:
-                push = None
         if push is not None and self._kept is None and base.sim.time + base.control_dt > push.t0 + 1e-9:
             self._kept = (copy.deepcopy(base), base._last_obs.copy())  # the push starts in this control step
         obs, reward, terminated, truncated, info = base.step(action)
@@ -105,25 +91,7 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
         self.base.pusher.reset(pushes)
         self.base._randomization["pushes"] = [(q.t0, q.impulse) for q in pushes]
 
-    def _sign(self) -> float:
-        """A retried push's direction: backward with chance ``recovery.backward_share``."""
-        share = self.recovery.backward_share
-        if share == 0.5:  # the even draw as it always was, so that a seed's trials stay as they were
-            return float(self._rng.choice([-1.0, 1.0]))
-        return -1.0 if self._rng.random() < share else 1.0
-
     def _with_trial(self, info: dict[str, Any]) -> dict[str, Any]:
         push = None if self._push is None else (self._push.t0, self._push.impulse)
         info["recovery"] = {"trial": self._trial, "trials": self.recovery.trials, "push": push}
         return info
-
-
-def walking_env_kwargs(env_kwargs: dict[str, Any], episode_duration: float = 20.0) -> dict[str, Any]:
-    """The env keywords of a policy trained here as the walking task's own: no ``recovery`` block, walks of
-    ``episode_duration`` s (the walking task's 20 s by default). What a push-recovery policy is shipped with, so
-    that every tool that rebuilds its env from the zip (``biped eval``, the ROS node, the ONNX sidecar) runs the
-    walking task; the training randomization and reward stay as they were trained."""
-    if "task" not in env_kwargs:
-        raise ConfigError("not a walking-task policy: its env keywords have no task")
-    task = as_task(env_kwargs["task"]).model_copy(update={"recovery": None})
-    return {**env_kwargs, "task": task, "episode_duration": float(episode_duration)}

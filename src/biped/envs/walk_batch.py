@@ -11,7 +11,7 @@ checks trajectory, observation and reward against it.
 
 A template single env (never stepped) holds what the task plans once: the reference gait of every command level,
 the bounds, weights and spaces. The batch runs the configs the walking task trains with: the planar mount on flat
-ground, the residual or pure action, no mirror, no payload or incline randomization; anything else is one line.
+ground, the residual or pure action, no payload or incline randomization; anything else is one line.
 """
 
 from __future__ import annotations
@@ -44,8 +44,6 @@ def _check_supported(env: BipedCommandWalkEnv) -> None:
         )
     if task.recovery is not None:
         raise ConfigError("vec_env: batch has no push-recovery trials (task.recovery; use vec_env: dummy)")
-    if task.action.mirror != "none":
-        raise ConfigError("vec_env: batch has no action.mirror (it must be none; use vec_env: dummy)")
     if r.payload.high > 0 or r.incline.low != 0 or r.incline.high != 0:
         raise ConfigError("vec_env: batch has no payload or incline randomization (their ranges must be [0, 0])")
 

@@ -31,8 +31,6 @@ ACTOR_OBSERVATIONS: dict[str, int] = {
 #: World-frame quantities a robot cannot measure: refused for the actor (named so that the error says why).
 WORLD_QUANTITIES = ("com_pos", "com_vel", "waist_pos", "waist_linvel", "friction", "distance")
 DEFAULT_OBSERVATION = tuple(ACTOR_OBSERVATIONS)
-#: The half of the gait cycle in which the controller mirrors the policy's view (:mod:`biped.control.mirror`).
-MirrorHalf = Literal["none", "left_swing", "right_swing"]
 
 
 class RangeModel(StrictModel):
@@ -85,17 +83,11 @@ class ActionConfig(StrictModel):
     #: (0.5: half to one and a half times the gait's pace), so that the policy can step sooner or later; 0: the
     #: gait's own timing and 6 actions.
     timing: Annotated[float, Field(ge=0.0, le=0.9)] = 0.0
-    #: Residual mode: in this half of the gait cycle (``left_swing``: phase [0, 0.5), ``right_swing``: [0.5, 1)) the
-    #: policy sees the robot's mirror image and its action is mirrored back (:mod:`biped.control.mirror`), so that
-    #: it only ever meets the other leg's swing; ``none``: no mirroring.
-    mirror: MirrorHalf = "none"
 
     @model_validator(mode="after")
     def _gait_options_need_a_gait(self) -> ActionConfig:
         if self.mode == "pure" and self.timing > 0:
             raise ValueError("action.timing needs action.mode = residual (a pure policy has no gait clock to pace)")
-        if self.mode == "pure" and self.mirror != "none":
-            raise ValueError("action.mirror needs action.mode = residual (a pure policy has no gait to mirror)")
         return self
 
     @property
@@ -175,26 +167,6 @@ class RandomizationConfig(StrictModel):
         return self
 
 
-class PushFocusConfig(StrictModel):
-    """Pushes aimed at parts of the gait cycle: with chance ``share`` a walk's push does not start at its drawn
-    time but at the first control step from then on whose gait phase (0 = the left foot lifts off, as
-    ``info["phase"]``) lies in one of ``phases`` (each ``[low, high)``, a fraction of the cycle), the window drawn
-    evenly per walk. Its retried pushes then start there too."""
-
-    share: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
-    phases: tuple[tuple[float, float], ...] = ((0.0, 0.125), (0.5, 0.625))
-
-    @field_validator("phases")
-    @classmethod
-    def _windows(cls, phases: tuple[tuple[float, float], ...]) -> tuple[tuple[float, float], ...]:
-        if not phases:
-            raise ValueError("phases must hold at least one [low, high) window")
-        for lo, hi in phases:
-            if not 0.0 <= lo < hi <= 1.0:
-                raise ValueError(f"phase window [{lo}, {hi}) must have 0 <= low < high <= 1")
-        return phases
-
-
 class RecoveryConfig(StrictModel):
     """Push-recovery training (``biped/BipedPushRecovery-v0``, :mod:`biped.envs.push_recovery`): each walk's state
     just before its push is kept, and the push is tried ``trials`` times from it, each with a new impulse and sign
@@ -203,9 +175,6 @@ class RecoveryConfig(StrictModel):
 
     trials: Annotated[int, Field(ge=1, le=100)] = 4
     after_s: Annotated[float, Field(gt=0.0, le=10.0)] = 2.5
-    #: Chance that a retried push (trials 2 on) is backward (-x); the walk's own push stays the walking task's ±.
-    backward_share: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
-    focus: PushFocusConfig = PushFocusConfig()
 
 
 class WalkTaskConfig(StrictModel):

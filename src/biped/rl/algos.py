@@ -270,26 +270,6 @@ def save_model(model: BaseAlgorithm, path: str | Path) -> Path:
     return p
 
 
-def retag_model_file(src: str | Path, dst: str | Path, env_kwargs: dict[str, Any]) -> Path:
-    """Copy the policy zip ``src`` to ``dst`` with ``env_kwargs`` as the env it is for (what :func:`load_policy`
-    rebuilds); every other entry of the zip, the weights among them, is copied byte for byte. ``dst`` is written
-    whole or not at all."""
-    read_model_info(src)  # a clear error for a file that is not a policy zip
-    p = Path(dst)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(f".{p.stem}.tmp.zip")
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(tmp, "w") as zout:
-        for item in zin.infolist():
-            raw = zin.read(item)
-            if item.filename == "data":
-                data = json.loads(raw)
-                data[ENV_KWARGS_ATTR] = env_kwargs_to_json(env_kwargs)
-                raw = json.dumps(data, indent=4).encode()
-            zout.writestr(item, raw)
-    tmp.replace(p)
-    return p
-
-
 def env_kwargs_to_json(kwargs: dict[str, Any]) -> dict[str, Any]:
     """Env keywords as JSON (tuples as lists, the robot description as its dict)."""
     out: dict[str, Any] = {}
@@ -351,21 +331,36 @@ def env_kwargs_from_json(raw: dict[str, Any], where: str) -> dict[str, Any]:
 
         robot = env_kwargs.get("robot")
         leg = robot.leg_length if isinstance(robot, RobotConfig) else load_robot().leg_length
-        env_kwargs["task"] = validate(WalkTaskConfig, _with_relative_heights(env_kwargs["task"], leg), f"{where}: task")
+        env_kwargs["task"] = validate(WalkTaskConfig, _migrated_task(env_kwargs["task"], leg, where), f"{where}: task")
     if isinstance(env_kwargs.get("gait"), dict):
         env_kwargs["gait"] = validate(GaitParams, env_kwargs["gait"], f"{where}: gait")
     return env_kwargs
 
 
-def _with_relative_heights(task: dict[str, Any], leg_length: float) -> dict[str, Any]:
-    """A stored walking task whose fast gait states its hip height in metres (models saved before the gait's heights
-    became shares of the legs) with that height as the share ``hip_height_ratio`` of ``leg_length``."""
+def _migrated_task(task: dict[str, Any], leg_length: float, where: str) -> dict[str, Any]:
+    """A stored walking task as this version reads it. Models saved before the gait's heights became shares of the
+    legs state the fast gait's hip height in metres: it becomes the share ``hip_height_ratio`` of ``leg_length``.
+    Options that no longer exist are dropped where they were off (``action.mirror: none``, the push-recovery
+    block's even ``backward_share`` and unaimed ``focus``); a model that used one is refused."""
+    task = dict(task)
     fast = task.get("fast_gait")
-    if not isinstance(fast, dict) or "hip_height" not in fast:
-        return task
-    fast = dict(fast)
-    fast["hip_height_ratio"] = float(fast.pop("hip_height")) / leg_length
-    return {**task, "fast_gait": fast}
+    if isinstance(fast, dict) and "hip_height" in fast:
+        fast = dict(fast)
+        fast["hip_height_ratio"] = float(fast.pop("hip_height")) / leg_length
+        task["fast_gait"] = fast
+    dropped = [("action", "mirror", "none"), ("recovery", "backward_share", 0.5)]
+    for block, key, off in dropped:
+        part = task.get(block)
+        if isinstance(part, dict) and key in part:
+            if part[key] != off:
+                raise ModelFileError(f"{where}: its task.{block}.{key} = {part[key]} is no longer supported")
+            task[block] = {k: v for k, v in part.items() if k != key}
+    rec = task.get("recovery")
+    if isinstance(rec, dict) and "focus" in rec:
+        if float((rec["focus"] or {}).get("share", 0.0)) != 0.0:
+            raise ModelFileError(f"{where}: its task.recovery.focus (aimed pushes) is no longer supported")
+        task["recovery"] = {k: v for k, v in rec.items() if k != "focus"}
+    return task
 
 
 #: The supply voltage of the servo that robot descriptions saved before the servo became MuJoCo's ``dcmotor`` were

@@ -1,0 +1,32 @@
+"""The shipped walking policy is what the docs say it is: a small fixed evaluation of ``models/walk.zip``.
+
+The docs report, on the current physics, no fall in 150 nominal episodes at 0.23, 0.5 and 0 m/s with the speed
+within 10 % of the command (0.03 m/s at 0), and 89 of 100 fresh 2-N·s pushes survived (seeds 5,000,000 on). Here:
+two episodes at each speed and the first eight of those pushes, with the bounds set before they were run: no fall
+and the speed bound at each speed, at least 6 of the 8 pushes survived (89 % gives 7.1 on average; 5 or fewer has
+a chance of about 4 %, and the seeds are fixed, so the test gives the same answer every run).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from biped.paths import MODELS_DIR
+from biped.rl.evaluate import EVAL_SEED, evaluate
+
+WALK = MODELS_DIR / "walk.zip"
+PUSH_SEED = 5_000_000  # the docs' fresh push seeds
+
+
+@pytest.mark.parametrize(("speed", "tolerance"), [(0.2308, 0.1 * 0.2308), (0.5, 0.05), (0.0, 0.03)])
+def test_the_shipped_policy_walks_at_its_commands(speed: float, tolerance: float) -> None:
+    summary, _, _ = evaluate(WALK, episodes=2, seed=EVAL_SEED, film_first=False, speed=speed)
+    assert summary["fall_rate"] == 0.0
+    assert summary["gait"]["walking_speed_mps"] == pytest.approx(speed, abs=tolerance)
+
+
+def test_the_shipped_policy_survives_the_documented_share_of_pushes() -> None:
+    summary, episodes, _ = evaluate(WALK, episodes=8, seed=PUSH_SEED, film_first=False, speed=0.2308, push=2.0)
+    assert all(len(e.metrics["pushes"]) == 1 and abs(e.metrics["pushes"][0][1]) == 2.0 for e in episodes)
+    survived = round(8 * (1.0 - summary["fall_rate"]))
+    assert survived >= 6
