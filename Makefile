@@ -76,6 +76,7 @@ bench: install
 	$(BIN)/python benchmarks/bench_env.py
 	$(BIN)/python benchmarks/bench_train.py
 	$(BIN)/python benchmarks/bench_servo.py
+	$(BIN)/python benchmarks/bench_learners.py
 
 clean:
 	rm -rf $(VENV) runs build *.egg-info src/*.egg-info .mypy_cache .ruff_cache .pytest_cache

@@ -111,3 +111,35 @@ def test_one_call_per_control_step_is_the_same_physics(robot: RobotConfig) -> No
             loop.step(1)
     for field in ("qpos", "qvel", "act", "sensordata"):
         np.testing.assert_array_equal(getattr(each, field), getattr(loop, field))
+
+
+def test_a_restored_snapshot_steps_as_it_did_after_the_snapshot(robot: RobotConfig) -> None:
+    """``restore`` of a ``snapshot`` (MuJoCo's integration state and inputs of some rows) gives the same steps
+    again, bit for bit, for the same controls, after those rows stepped elsewhere and one of them blew up; the row
+    not restored keeps its own state."""
+    n, rng = 3, np.random.default_rng(4)
+    sim = BatchSimulator(robot, n, nthread=2)
+    sim.reset(np.arange(n), np.tile(CROUCH, (n, 1)))
+    refs = [CROUCH + rng.uniform(-0.3, 0.3, (n, 10, names.N_JOINTS)) for _ in range(15)]
+    pushes = [rng.uniform(-20.0, 20.0, (n, 10)) for _ in range(15)]
+    for q, p in zip(refs[:5], pushes[:5], strict=True):
+        sim.step_each(q, np.zeros_like(q), p)
+    snap, t = sim.snapshot([1, 2]), sim.time.copy()
+
+    def run() -> np.ndarray:
+        out = []
+        for q, p in zip(refs[5:], pushes[5:], strict=True):
+            sim.step_each(q, np.zeros_like(q), p)
+            out.append(np.concatenate([sim.qpos, sim.qvel, sim.act], axis=1))
+        return np.array(out)
+
+    first = run()
+    sim.qvel[2] = np.nan  # row 2 blows up in the next step: the restore clears it
+    sim.step_each(refs[0], np.zeros_like(refs[0]))
+    assert sim.failed[2] or not sim.is_finite()[2]
+    row0 = sim.qpos[0].copy()
+    sim.restore([1, 2], snap)
+    assert np.array_equal(sim.time[[1, 2]], t[[1, 2]]) and sim.is_finite()[[1, 2]].all()
+    np.testing.assert_array_equal(sim.qpos[0], row0)
+    again = run()
+    np.testing.assert_array_equal(again[:, 1:], first[:, 1:])

@@ -5,6 +5,7 @@ line."""
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
@@ -87,7 +88,6 @@ def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str,
 @pytest.mark.parametrize(
     ("update", "message"),
     [
-        ({"recovery": {"trials": 2, "after_s": 0.5}, "randomization": {"push": {"per_episode": 1}}}, "recovery"),
         ({"randomization": {"payload": {"low": 0.0, "high": 1.0}}}, "no payload or incline"),
     ],
 )
@@ -118,3 +118,41 @@ def test_an_env_that_blows_up_ends_its_own_episode() -> None:
     np.testing.assert_array_equal(infos[1]["terminal_observation"], before[1])
     assert np.isfinite(np.asarray(obs)).all() and batch.sim.is_finite().all()  # both started again
     assert int(batch.steps[0]) == 2 and int(batch.steps[1]) == 0 and obs0.shape == np.asarray(obs).shape
+
+
+def test_push_recovery_trials_start_again_from_the_state_before_the_push() -> None:
+    """``task.recovery`` on the batch: each walk's push is tried ``trials`` times from the state kept just before
+    it (the physics rows, the clock, the observation), each trial with a new impulse, ended ``after_s`` after the
+    push or at a fall; then a new walk."""
+    push = {"per_episode": 1, "impulse": {"low": 1.0, "high": 2.5}, "duration": 0.1}
+    base = _kwargs()["task"].model_dump()
+    kwargs = _kwargs(randomization={**base["randomization"], "push": push}, recovery={"trials": 3, "after_s": 0.6})
+    venv = BatchedCommandWalk(kwargs, 2, nthread=1)
+    venv.seed(5)
+    venv.reset()
+    starts: dict[int, list[tuple[int, float, float, float, np.ndarray, np.ndarray]]] = {0: [], 1: []}
+    for _ in range(600):
+        obs, _, done, infos = venv.step(np.zeros((2, venv.action_space.shape[0])))
+        for i in np.flatnonzero(done):
+            if infos[i]["trial"] < 3 and venv.trial[i] > 1:  # a retry began: where it starts from
+                starts[i].append(
+                    (
+                        int(venv.trial[i]),
+                        float(venv.sim.time[i]),
+                        float(venv.push_force[i, 0]),
+                        float(venv.push_t0[i, 0]),
+                        venv.sim.qpos[i].copy(),
+                        obs[i].copy(),
+                    )
+                )
+            ended_by_time = infos[i]["TimeLimit.truncated"] and infos[i]["trial"] > 0
+            assert ended_by_time or infos[i]["fell"] or venv.steps[i] >= venv.max_steps
+    for i, seen in starts.items():
+        assert len(seen) >= 2, f"env {i} retried its push fewer than twice"
+        for trial, at, _, t0, _, _ in seen:  # kept in the control step the push starts in
+            assert 2 <= trial <= 3 and at < t0 + 1e-9 < at + venv.control_dt
+        for (ta, time_a, fa, t0a, qa, oa), (tb, time_b, fb, t0b, qb, ob) in itertools.pairwise(seen):
+            if tb == ta + 1:  # two trials of the same walk: the same start, another push
+                assert time_a == time_b and t0a == t0b and fa != fb
+                np.testing.assert_array_equal(qa, qb)
+                np.testing.assert_array_equal(oa, ob)

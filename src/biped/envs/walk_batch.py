@@ -12,6 +12,11 @@ checks trajectory, observation and reward against it.
 A template single env (never stepped) holds what the task plans once: the reference gait of every command level,
 the bounds, weights and spaces. The batch runs the configs the walking task trains with: the planar mount on flat
 ground, the residual or pure action, no payload or incline randomization; anything else is one line.
+
+With ``task.recovery`` the batch is the push-recovery task (:mod:`biped.envs.push_recovery`, there on one env by
+copying it): each walk's physics rows and task rows are kept just before its push (:meth:`BatchSimulator.snapshot`,
+MuJoCo's integration state), and the push is tried ``recovery.trials`` times from there, each trial a new impulse
+and sign from ``randomization.push``, ended ``recovery.after_s`` s after the push (truncated) or at a fall.
 """
 
 from __future__ import annotations
@@ -37,13 +42,11 @@ from biped.sim.batch import BatchSimulator
 
 def _check_supported(env: BipedCommandWalkEnv) -> None:
     """One line for what the batch does not run."""
-    task, r = env.task, env.task.randomization
+    r = env.task.randomization
     if env.engine != "mujoco" or env.mount != "planar" or not env.terrain.is_flat:
         raise ConfigError(
             "vec_env: batch runs the MuJoCo engine, the planar mount and flat ground (use vec_env: dummy)"
         )
-    if task.recovery is not None:
-        raise ConfigError("vec_env: batch has no push-recovery trials (task.recovery; use vec_env: dummy)")
     if r.payload.high > 0 or r.incline.low != 0 or r.incline.high != 0:
         raise ConfigError("vec_env: batch has no payload or incline randomization (their ranges must be [0, 0])")
 
@@ -97,6 +100,14 @@ class BatchedCommandWalk(VecEnv):
         self.ep_return, self.ep_length, self.ep_start = np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n)
         self.last_obs = np.zeros((n, env.observation_space.shape[0]), np.float32)  # type: ignore[index]
         self._actions = np.zeros((n, self.n_act))
+        #: Push-recovery trials (``task.recovery``): the trial of each env's walk (1 = the walk itself) and what was
+        #: kept just before its push (physics rows, task rows, the observation the policy acted on), if it began.
+        self.recovery = env.task.recovery
+        self.trial = np.ones(n, dtype=np.int64)
+        self._kept: list[tuple[dict[str, NDArray[np.float64]], dict[str, Any]] | None] = [None] * n
+
+    #: The task's rows that a push-recovery trial restores (with the physics), besides the observation.
+    _TRIAL_ROWS = ("rk", "rf", "rate", "offset", "prev_action", "k", "steps", "x0", "vz_prev")
 
     # ------------------------------------------------------------------ episodes
     def _reset_envs(self, ids: Sequence[int] | NDArray[np.int64]) -> None:
@@ -131,6 +142,31 @@ class BatchedCommandWalk(VecEnv):
         self.vz_prev[ids] = sim.com_vel()[ids, 2]
         self.ep_return[ids], self.ep_length[ids] = 0.0, 0
         self.ep_start[ids] = time.perf_counter()
+        self.trial[ids] = 1
+        for i in ids:
+            self._kept[i] = None
+
+    def _keep(self, ids: NDArray[np.int64]) -> None:
+        """Keep the envs ``ids`` as they are now, before the control step in which their push starts."""
+        snaps = self.sim.snapshot(ids)
+        for j, i in enumerate(ids):
+            rows: dict[str, Any] = {k: np.copy(getattr(self, k)[i]) for k in self._TRIAL_ROWS}
+            rows["obs"] = self.last_obs[i].copy()
+            self._kept[i] = ({f: v[j : j + 1] for f, v in snaps.items()}, rows)
+
+    def _retry(self, i: int) -> NDArray[np.float32]:
+        """The next trial of env ``i``'s push from its kept state, with a new impulse; its observation."""
+        snap, rows = self._kept[i]  # type: ignore[misc]
+        self.sim.restore([i], snap)
+        for k in self._TRIAL_ROWS:
+            getattr(self, k)[i] = rows[k]
+        p, rng = self.template.task.randomization.push, self.rngs[i]
+        sign = float(rng.choice([-1.0, 1.0]))
+        self.push_force[i, 0] = float(rng.uniform(p.impulse.low, p.impulse.high)) * sign / p.duration
+        self.trial[i] += 1
+        self.ep_return[i], self.ep_length[i], self.ep_start[i] = 0.0, 0, time.perf_counter()
+        obs: NDArray[np.float32] = rows["obs"].copy()
+        return obs
 
     def _pure(self, a: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.minimum(np.maximum(self.q_home + a * self.bound, self.q_lower), self.q_upper)
@@ -256,6 +292,11 @@ class BatchedCommandWalk(VecEnv):
 
     def step_wait(self) -> VecEnvStepReturn:
         sim, n = self.sim, self.num_envs
+        if self.recovery is not None:  # keep the walks whose push starts in this control step
+            kept = np.array([k is not None for k in self._kept])
+            starting = ~kept & (sim.time + self.control_dt > self.push_t0[:, 0] + 1e-9)
+            if starting.any():
+                self._keep(np.flatnonzero(starting))
         a_raw = self._actions
         bad_action: NDArray[np.bool_] = ~np.asarray(np.isfinite(a_raw).all(axis=1), dtype=bool)
         a = np.minimum(np.maximum(np.where(bad_action[:, None], 0.0, a_raw), -1.0), 1.0)
@@ -297,6 +338,9 @@ class BatchedCommandWalk(VecEnv):
         reward = np.where(blown, 0.0, reward)
         obs[blown] = self.last_obs[blown]
         terminated = ~healthy
+        if self.recovery is not None:  # a trial ends after_s after its push
+            kept = np.array([k is not None for k in self._kept])
+            truncated = truncated | (kept & (sim.time >= self.push_t0[:, 0] + self.recovery.after_s - 1e-9))
         done = terminated | truncated
         self.ep_return += reward
         self.ep_length += 1
@@ -321,7 +365,16 @@ class BatchedCommandWalk(VecEnv):
                     "t": round(time.perf_counter() - self.ep_start[i], 6),
                 }
             infos.append(info)
+        if self.recovery is not None:
+            for i in range(n):
+                infos[i]["trial"] = int(self.trial[i])  # the trial that step belonged to
         ended = np.flatnonzero(done)
+        if self.recovery is not None and len(ended):
+            trials = self.recovery.trials
+            retry = [i for i in ended if self._kept[i] is not None and self.trial[i] < trials]
+            for i in retry:
+                obs[i] = self._retry(int(i))
+            ended = np.array([i for i in ended if i not in retry], dtype=np.int64)
         if len(ended):
             self._reset_envs(ended)
             obs[ended] = self._observation(ended)

@@ -46,6 +46,10 @@ from biped.sim.simulator import (
 MAX_SIMS = 4096
 
 
+#: What a :meth:`BatchSimulator.snapshot` keeps of each simulation: MuJoCo's integration state (time, positions,
+#: velocities, activations, the constraint solver's warm start) and its inputs (servo controls, applied forces).
+SNAPSHOT_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart", "ctrl", "xfrc_applied")
+
 #: What :meth:`BatchSimulator.step_each` sets before each substep: the controls and the applied body forces.
 _PUSH_CONTROL = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
 
@@ -246,6 +250,29 @@ class BatchSimulator:
         self.xfrc_applied[ids] = 0.0
         self.failed[ids] = False
         self.batch.forward(ids)
+
+    def snapshot(self, ids: ArrayLike) -> dict[str, NDArray[np.float64]]:
+        """The state of the simulations ``ids`` (:data:`SNAPSHOT_FIELDS`, a row each), for :meth:`restore`."""
+        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
+        return {f: self._state_row(f)[ids].copy() for f in SNAPSHOT_FIELDS}
+
+    def restore(self, ids: ArrayLike, snap: dict[str, NDArray[np.float64]]) -> None:
+        """Put the simulations ``ids`` back into the state ``snap`` (a :meth:`snapshot` of as many simulations, in
+        order): the steps from there are bit for bit those that followed the snapshot (same controls given), with
+        MuJoCo's warnings and :attr:`failed` cleared as at a reset; the model fields (friction, masses, servos)
+        stay as they are."""
+        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
+        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        for f in SNAPSHOT_FIELDS:
+            self._state_row(f)[ids] = snap[f]
+        self.failed[ids] = False
+        self.batch.forward(ids)
+
+    def _state_row(self, name: str) -> NDArray[np.float64]:
+        fixed = {"time": self.time, "qpos": self.qpos, "qvel": self.qvel, "act": self.act, "ctrl": self.ctrl}
+        if name == "xfrc_applied":
+            return self.xfrc_applied
+        return fixed[name] if name in fixed else self.derived(name)
 
     def set_friction(self, ids: ArrayLike, mu: ArrayLike) -> None:
         """The floor's sliding friction of the simulations ``ids``."""
