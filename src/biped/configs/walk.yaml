@@ -1,5 +1,5 @@
 # The walking task (biped/BipedCommandWalk-v0, docs/rl.md "The walking task"): walk at a commanded speed with the
-# hybrid controller of the paper's §VI, the spline gait plus a learned residual, on the servo physics.
+# hybrid controller of the paper's §VI, the spline gait plus a learned residual.
 # Not the paper's setup (that is configs/ddpg_paper.yaml, kept as it was): every value here is our choice.
 algo: ppo
 backend: sbx

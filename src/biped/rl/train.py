@@ -216,8 +216,8 @@ def train(
     argv: list[str] | None = None,
 ) -> Path:
     """Start a new run in ``out`` (which must not hold a run already). Returns the last checkpoint's model zip.
-    ``started``: when the command began (``time.time()``; default now): the run's wall time, and so
-    ``time_limit_s``, counts from there, start-up (imports, gait planning, JIT) included. ``callbacks``: more SB3
+    ``started``: when the command began (``time.time()``; default now): the run's reported wall time counts from
+    there, start-up (imports, gait planning, JIT) included. ``callbacks``: more SB3
     callbacks for the run (a sweep's progress report). ``argv``: the command that started the run, for its models'
     provenance (default ``sys.argv``)."""
     started = time.time() if started is None else started
