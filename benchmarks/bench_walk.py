@@ -2,13 +2,16 @@
 then each run's best model evaluated against the targets of docs/RESULTS.md ("The learned controller walks").
 
     .venv/bin/python benchmarks/bench_walk.py [--seeds 0 1 2] [--config configs/walk.yaml] [--runs runs]
-        [--episodes 20] [--push-episodes 20] [--out docs/data/walk_training.json]
+        [--episodes 50] [--push-episodes 200] [--out docs/data/walk_training.json]
 
 A seed whose run folder (``RUNS/walk_s<seed>``, or ``--prefix``) already holds a finished run is not trained again
 (delete the folder to retrain). Training runs alone, one seed after the other, in a child process: the wall time is
 the run's own (``run.json``). Each run is evaluated on the nominal robot with friction U(0.5, 1.0) at the commands
-0.23, 0.5 and 0 m/s (``--episodes`` each) and at 0.23 m/s with one 2-N·s push (``--push-episodes``). Writes JSON
-with the machine description and prints a Markdown table; ``biped curve --wall-time`` draws the runs' evaluations.
+0.23, 0.5 and 0 m/s (``--episodes`` each, seeds from ``biped eval``'s 2,000,000) and at 0.23 m/s with one 2-N·s
+push (``--push-episodes``, seeds from 5,000,000); the spline walk alone (the zero residual) at 0.23 m/s gives the
+cost of transport to compare with. The model evaluated is the run's best on its own evaluation seeds (1,000,000 on,
+``eval_seed``), which none of these figures uses. Writes JSON with the machine description and prints a Markdown
+table; ``biped curve --wall-time`` draws the runs' evaluations.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from biped.io import write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 PUSH_NS = 2.0
+PUSH_SEED = 5_000_000  # fresh push seeds: neither training (its own generators) nor selection (1,000,000 on) uses them
 
 
 def train(config: Path, seed: int, out: Path) -> float | None:
@@ -52,13 +56,17 @@ def evaluate_run(out: Path, episodes: int, push_episodes: int) -> dict[str, Any]
     model = best_model_in(out)
     v0 = load_gait().speed
     res: dict[str, Any] = {"model": str(model)}
-    for name, speed, push, n in (
-        ("speed_0.23", v0, None, episodes),
-        ("speed_0.5", 0.5, None, episodes),
-        ("speed_0", 0.0, None, episodes),
-        ("push_2", v0, PUSH_NS, push_episodes),
+    for name, speed, push, n, spline in (
+        ("speed_0.23", v0, None, episodes, False),
+        ("speed_0.5", 0.5, None, episodes, False),
+        ("speed_0", 0.0, None, episodes, False),
+        ("push_2", v0, PUSH_NS, push_episodes, False),
+        ("spline_0.23", v0, None, episodes, True),
     ):
-        summary, _, _ = evaluate(model, episodes=n, film_first=False, speed=speed, push=push)
+        seed = {"seed": PUSH_SEED} if push is not None else {}
+        summary, _, _ = evaluate(
+            model, episodes=n, film_first=False, speed=speed, push=push, spline_only=spline, **seed
+        )
         g = summary["gait"]
         stride = g.get("stride_length_m") or {}
         res[name] = {
@@ -80,8 +88,8 @@ def main() -> None:
     parser.add_argument("--config", type=Path, default=ROOT / "configs" / "walk.yaml")
     parser.add_argument("--runs", type=Path, default=ROOT / "runs")
     parser.add_argument("--prefix", default="walk_s")
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--push-episodes", type=int, default=20)
+    parser.add_argument("--episodes", type=int, default=50)
+    parser.add_argument("--push-episodes", type=int, default=200)
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "walk_training.json")
     args = parser.parse_args()
     rows = []
@@ -99,14 +107,19 @@ def main() -> None:
         row.update(evaluate_run(out, args.episodes, args.push_episodes))
         rows.append(row)
         write_json(args.out, {"machine": _machine(), "config": str(args.config), "runs": rows})
-    print("| seed | wall, min | fall 0.23 | speed 0.23 | stride 0.23 | speed 0.5 | speed 0 | CoT 0.23 | push ok |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print(
+        "| seed | steps | wall, min | falls (0.23, 0.5, 0) | speed 0.23 | stride 0.23 | speed 0.5 | speed 0 "
+        "| CoT 0.23 (spline) | pushes survived |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        a, b, c, p = r["speed_0.23"], r["speed_0.5"], r["speed_0"], r["push_2"]
+        a, b, c, p, s = r["speed_0.23"], r["speed_0.5"], r["speed_0"], r["push_2"], r["spline_0.23"]
+        falls = "/".join(str(round(x["fall_rate"] * x["episodes"])) for x in (a, b, c))
         print(
-            f"| {r['seed']} | {r['wall_s'] / 60:.1f} | {a['fall_rate']:.2f} | {a['walking_speed_mps']:.3f} | "
+            f"| {r['seed']} | {r['timesteps']} | {r['wall_s'] / 60:.1f} | {falls} | {a['walking_speed_mps']:.3f} | "
             f"{a['stride_mean_m']:.3f} ± {a['stride_std_m']:.3f} | {b['walking_speed_mps']:.3f} | "
-            f"{c['walking_speed_mps']:.3f} | {a['cost_of_transport']:.3f} | {1 - p['fall_rate']:.2f} |"
+            f"{c['walking_speed_mps']:.3f} | {a['cost_of_transport']:.3f} ({s['cost_of_transport']:.3f}) | "
+            f"{round((1 - p['fall_rate']) * p['episodes'])} of {p['episodes']} |"
         )
     print(f"wrote {args.out}")
 
