@@ -189,7 +189,6 @@ def test_the_recovery_config_is_the_push_fine_tuning_plus_trials() -> None:
     }
     assert push["env"]["task"].pop("recovery") is None
     assert rec["env"]["task"]["randomization"]["push"]["impulse"] == {"low": 1.5, "high": 2.5}
-    assert (push.pop("vec_env"), rec.pop("vec_env")) == ("batch", "dummy")  # the batch has no recovery trials
     for c in (push, rec):
         c["env"]["task"]["randomization"]["push"].pop("impulse")
         c["env"].pop("episode_duration")

@@ -375,10 +375,7 @@ def test_walk_env_id_comes_from_the_task_block() -> None:
 def walk_config(tmp_path: Path, **task: Any) -> Path:
     """A tiny PPO run of the walking task: 4-s episodes, two command levels."""
     data = yaml.safe_load((Path(__file__).parents[1] / "configs" / "walk.yaml").read_text())
-    vec_env = "dummy" if "recovery" in task else data["vec_env"]  # what the batch does not run
-    data.update(
-        {"n_envs": 2, "vec_env": vec_env, "timesteps": 128, "checkpoint_freq": 64, "eval_freq": 64, "eval_episodes": 1}
-    )
+    data.update({"n_envs": 2, "timesteps": 128, "checkpoint_freq": 64, "eval_freq": 64, "eval_episodes": 1})
     data["env"]["episode_duration"] = SHORT
     data["env"]["task"]["command"] = FEW_LEVELS
     for k, v in task.items():

@@ -1,8 +1,6 @@
-# Push recovery: the shipped walking policy (models/walk.zip) fine-tuned on 8-s episodes with one push of 1-3 N·s
+# Push fine-tuning: the shipped walking policy (models/walk.zip) fine-tuned on 8-s episodes with one push of 1-3 N·s
 # each (docs/rl.md "Push recovery"), on the shipped policy's own task: configs/walk.yaml with the 0.5-rad hip bound
-# and the clock-pace penalty it was trained with (docs/RESULTS.md). The fine-tuning runs in RESULTS were made when
-# models/walk.zip was seed 2's policy, on walk.yaml's 0.3-rad bound
-# (that policy: git show 25d5b31:src/biped/models/walk.zip).
+# and the clock-pace penalty it was trained with.
 init_from: walk.zip
 algo: ppo
 backend: sbx

@@ -7,7 +7,7 @@ init_from: walk.zip
 algo: ppo
 backend: sbx
 n_envs: 16
-vec_env: dummy
+vec_env: batch                # the trials as rows of one MuJoCo batch (biped.envs.walk_batch)
 timesteps: 6000000
 seed: 0
 env:
