@@ -4,11 +4,11 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 # Debian bookworm packages: ROS 1 (for the live node and its tests), urdfdom's check_urdf, ffmpeg for videos,
-# Mesa EGL for offscreen rendering.
+# Mesa EGL for offscreen rendering, Xvfb and xdotool for the test of `biped play`'s window.
 DEB_PACKAGES := python3-rospy python3-rosmaster python3-roslaunch python3-dynamic-reconfigure \
 	python3-sensor-msgs python3-trajectory-msgs python3-tf2-msgs python3-std-msgs python3-geometry-msgs \
 	python3-rosbag python3-rostopic python3-rosnode \
-	ros-robot-state-publisher liburdfdom-tools ffmpeg libegl1 libegl-mesa0 libgl1-mesa-dri
+	ros-robot-state-publisher liburdfdom-tools ffmpeg libegl1 libegl-mesa0 libgl1-mesa-dri xvfb xdotool
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 export MUJOCO_GL ?= egl
 # The environment may set PYTHONDONTWRITEBYTECODE (this machine's does). The install does not byte-compile

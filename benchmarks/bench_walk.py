@@ -50,7 +50,7 @@ def train(config: Path, seed: int, out: Path) -> float | None:
 
 
 def evaluate_run(out: Path, episodes: int, push_episodes: int) -> dict[str, Any]:
-    from biped.rl.evaluate import evaluate
+    from biped.rl.evaluate import EVAL_SEED, evaluate
     from biped.rl.train import best_model_in
 
     model = best_model_in(out)
@@ -63,9 +63,9 @@ def evaluate_run(out: Path, episodes: int, push_episodes: int) -> dict[str, Any]
         ("push_2", v0, PUSH_NS, push_episodes, False),
         ("spline_0.23", v0, None, episodes, True),
     ):
-        seed = {"seed": PUSH_SEED} if push is not None else {}
+        seed = PUSH_SEED if push is not None else EVAL_SEED
         summary, _, _ = evaluate(
-            model, episodes=n, film_first=False, speed=speed, push=push, spline_only=spline, **seed
+            model, episodes=n, seed=seed, film_first=False, speed=speed, push=push, spline_only=spline
         )
         g = summary["gait"]
         stride = g.get("stride_length_m") or {}

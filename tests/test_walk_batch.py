@@ -131,9 +131,10 @@ def test_push_recovery_trials_start_again_from_the_state_before_the_push() -> No
     venv.seed(5)
     venv.reset()
     starts: dict[int, list[tuple[int, float, float, float, np.ndarray, np.ndarray]]] = {0: [], 1: []}
+    zero = np.zeros((2, venv.n_act))
     for _ in range(600):
-        obs, _, done, infos = venv.step(np.zeros((2, venv.action_space.shape[0])))
-        for i in np.flatnonzero(done):
+        obs, _, done, infos = venv.step(zero)
+        for i in map(int, np.flatnonzero(done)):
             if infos[i]["trial"] < 3 and venv.trial[i] > 1:  # a retry began: where it starts from
                 starts[i].append(
                     (
@@ -142,7 +143,7 @@ def test_push_recovery_trials_start_again_from_the_state_before_the_push() -> No
                         float(venv.push_force[i, 0]),
                         float(venv.push_t0[i, 0]),
                         venv.sim.qpos[i].copy(),
-                        obs[i].copy(),
+                        np.asarray(obs)[i].copy(),
                     )
                 )
             ended_by_time = infos[i]["TimeLimit.truncated"] and infos[i]["trial"] > 0

@@ -158,11 +158,18 @@ def _eval(args: argparse.Namespace) -> int:
     first = episodes[0]
     first.traj.save(out / "episode_0.npz")
     if args.video and first.qpos_frames.shape[0] > 0:
-        from biped.rl.evaluate import write_filmstrip
+        from biped.rl.evaluate import video_overlay, write_filmstrip
         from biped.sim.render import DEFAULT_FPS, render_video
 
+        title = "spline + PID" if args.spline_only else model_path.name
         summary["video"] = str(
-            render_video(env.sim.render_model, first.qpos_frames, out / "episode_0.mp4", DEFAULT_FPS)
+            render_video(
+                env.sim.render_model,
+                first.qpos_frames,
+                out / "episode_0.mp4",
+                DEFAULT_FPS,
+                overlay=video_overlay(env, first, title),
+            )
         )
         summary["filmstrip"] = str(
             write_filmstrip(env.sim.render_model, first.qpos_frames, out / "episode_0_strip.png")

@@ -13,12 +13,14 @@ import time
 from collections.abc import Callable, Sequence
 from typing import NoReturn
 
+from biped import __version__
 from biped.errors import BipedError
 
 #: Command-group modules, in help order.
 COMMAND_MODULES: tuple[str, ...] = (
     "model",
     "walk",
+    "play",
     "train",
     "evaluate",
     "compare",
@@ -38,12 +40,29 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+class CommandListFormatter(argparse.RawDescriptionHelpFormatter):
+    """The top-level help: every command on one line with its help text (no wrapping, no ``{a,b,...}`` list)."""
+
+    def __init__(self, prog: str) -> None:
+        super().__init__(prog, max_help_position=32, width=200)
+
+    def _format_action(self, action: argparse.Action) -> str:
+        if isinstance(action, argparse._SubParsersAction):  # the commands themselves, without a COMMAND heading
+            return "".join(self._format_action(a) for a in action._get_subactions())
+        return super()._format_action(action)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="biped",
-        description="A 6-DoF planar biped: robot model, spline + PID walking, DDPG training, evaluation and ROS.",
+        description="A 6-DoF planar biped: robot model, spline + PID walking, learned walking policies, a live\n"
+        "viewer, evaluation, robustness, deployment and ROS. `biped COMMAND -h` tells more of a command.",
+        formatter_class=CommandListFormatter,
     )
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+    parser.add_argument("--version", action="version", version=f"biped {__version__}")
+    sub = parser.add_subparsers(
+        dest="command", required=True, parser_class=OneLineParser, title="commands", metavar="COMMAND"
+    )
     for module in COMMAND_MODULES:
         importlib.import_module(f"biped.cli.{module}").register(sub)
     return parser

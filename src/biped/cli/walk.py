@@ -187,12 +187,15 @@ def _walk(args: argparse.Namespace) -> int:
         from tqdm import tqdm
 
         from biped.robot.mjcf import build_model
-        from biped.sim.render import render_video
+        from biped.sim.render import Overlay, render_video
 
         model = build_model(robot, args.mount, terrain=terrain)
+        overlay = Overlay(metrics["commanded"]["speed_mps"], title="spline + PID", speed_window_s=gait.period)
         with tqdm(total=len(result.qpos_frames), desc="rendering", unit="frame", file=sys.stderr) as frames:
             written.append(
-                render_video(model, result.qpos_frames, out / "walk.mp4", fps=result.fps, progress=frames.update)
+                render_video(
+                    model, result.qpos_frames, out / "walk.mp4", result.fps, progress=frames.update, overlay=overlay
+                )
             )
     if args.bag is not None:
         from biped.ros.bag import write_bag

@@ -219,6 +219,18 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         """The reference walk at ``speed`` m/s for one episode (planned once per process and speed)."""
         return reference_gait(self.robot, self.task, speed, self.episode_duration, self.gait_base, self.sim.dt)
 
+    def follow(self, gait: SampledGait, t: float) -> None:
+        """Walk on with ``gait`` (another command level's reference, :meth:`gait_for`) from its time ``t`` s: the
+        reference, its clock and the command change; the robot's state and the last action stay (a live change of
+        command, ``biped play``)."""
+        steps = t / gait.dt
+        c = self.controller
+        c.gait, c.command = gait, float(gait.speed)
+        c.rk = int(np.floor(steps))
+        c.rf = steps - c.rk
+        self.gait, self.command = gait, float(gait.speed)
+        self._k = c.rk
+
     @property
     def residual_bound(self) -> NDArray[np.float64]:
         """The action's bound per joint, rad at ``|a| = 1``."""

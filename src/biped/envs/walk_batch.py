@@ -371,10 +371,10 @@ class BatchedCommandWalk(VecEnv):
         ended = np.flatnonzero(done)
         if self.recovery is not None and len(ended):
             trials = self.recovery.trials
-            retry = [i for i in ended if self._kept[i] is not None and self.trial[i] < trials]
-            for i in retry:
-                obs[i] = self._retry(int(i))
-            ended = np.array([i for i in ended if i not in retry], dtype=np.int64)
+            retry = [int(i) for i in ended if self._kept[i] is not None and self.trial[i] < trials]
+            for j in retry:
+                obs[j] = self._retry(j)
+            ended = np.array([i for i in ended if int(i) not in retry], dtype=np.int64)
         if len(ended):
             self._reset_envs(ended)
             obs[ended] = self._observation(ended)

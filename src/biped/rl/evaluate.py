@@ -20,7 +20,7 @@ from biped.rl.algos import load_policy
 from biped.robot.config import RobotConfig
 from biped.robot.names import N_JOINTS
 from biped.sim.engines import Physics
-from biped.sim.render import DEFAULT_FPS, QposRecorder
+from biped.sim.render import DEFAULT_FPS, Overlay, QposRecorder
 from biped.sim.trajectory import Trajectory, TrajectoryRecorder
 
 #: Seed of the first evaluation episode; episode i uses EVAL_SEED + i.
@@ -260,6 +260,19 @@ def _describe(env_kwargs: dict[str, Any]) -> dict[str, Any]:
     elif isinstance(fr, tuple):
         out["friction_range"] = list(fr)
     return out
+
+
+def video_overlay(env: BipedWalkEnv, episode: Episode, title: str = "") -> Overlay:
+    """What the video of ``episode`` shows beside the robot: the walking task's command and pushes (the paper's
+    task has neither), the measured speed, and ``title``."""
+    if not isinstance(env, BipedCommandWalkEnv):
+        return Overlay(title=title)
+    from biped.envs.perturbations import Push
+
+    command = float(episode.metrics["command_mps"])
+    duration = env.task.randomization.push.duration
+    pushes = tuple(Push(float(t0), duration, float(impulse)) for t0, impulse in episode.metrics["pushes"])
+    return Overlay(command, pushes, title, speed_window_s=env.gait_for(command).period)
 
 
 def write_filmstrip(
