@@ -32,6 +32,8 @@ debs:
 $(STAMP): pyproject.toml requirements.lock | debs
 	@$(MAKE) --no-print-directory debs
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	# A venv made before has Debian's dist-packages on its path (below): off while pip installs and checks.
+	rm -f $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/zz_debian_ros.pth
 	$(BIN)/pip install -q --upgrade pip
 	# --no-compile: no byte-compiling every file of torch, jax and ray at install; what is imported compiles on first use.
 	# The locked set first (every install the same), then the project itself with everything it declares.

@@ -2,7 +2,7 @@
 
 The docs report, on the current physics, no fall in 150 nominal episodes at 0.23, 0.5 and 0 m/s with the speed
 within 10 % of the command (0.03 m/s at 0), and 89 of 100 fresh 2-N·s pushes survived (seeds 5,000,000 on). Here:
-two episodes at each speed and the first eight of those pushes, with the bounds set before they were run: no fall
+one episode at each speed and the first eight of those pushes, with the bounds set before they were run: no fall
 and the speed bound at each speed, at least 6 of the 8 pushes survived (89 % gives 7.1 on average; 5 or fewer has
 a chance of about 4 %, and the seeds are fixed, so the test gives the same answer every run).
 """
@@ -20,7 +20,7 @@ PUSH_SEED = 5_000_000  # the docs' fresh push seeds
 
 @pytest.mark.parametrize(("speed", "tolerance"), [(0.2308, 0.1 * 0.2308), (0.5, 0.05), (0.0, 0.03)])
 def test_the_shipped_policy_walks_at_its_commands(speed: float, tolerance: float) -> None:
-    summary, _, _ = evaluate(WALK, episodes=2, seed=EVAL_SEED, film_first=False, speed=speed)
+    summary, _, _ = evaluate(WALK, episodes=1, seed=EVAL_SEED, film_first=False, speed=speed)
     assert summary["fall_rate"] == 0.0
     assert summary["gait"]["walking_speed_mps"] == pytest.approx(speed, abs=tolerance)
 

@@ -14,7 +14,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     from biped.rl.config import ALGOS, BACKENDS, MAX_ENVS, VecEnvKind
 
-    p = sub.add_parser("train", help="train the RL walking policy (DDPG as in the paper, or TD3/SAC)")
+    p = sub.add_parser(
+        "train", help="train a policy: the paper's DDPG (or TD3, SAC), or PPO on the walking task (--config)"
+    )
     p.add_argument("--algo", choices=ALGOS, default=None, help="algorithm (default: the config's; ddpg)")
     p.add_argument("--config", type=Path, metavar="FILE", help="training config YAML (default: configs/<algo>.yaml)")
     p.add_argument(
