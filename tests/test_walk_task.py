@@ -439,6 +439,7 @@ def test_walking_task_trains_saves_resumes_and_evaluates(tmp_path: Path, capsys:
     assert prov["commit"] == git_commit() and prov["config"]["env"]["gait"] == load_gait().model_dump(mode="json")
     assert prov["config"]["env"]["robot"]["dimensions"]["thigh_length"] == 0.3
     assert f"trained by: {prov['command']}" in out and "hips at 0.9375 of the straight leg" in out
+    assert f"resumed by: {prov['resumed'][0]}" in out
     # the spline + PID walk alone under the same conditions: the zero residual, whatever the policy would do
     argv = ["eval", zip_, "--episodes", "1", "--speed", "0.1", "--spline-only", "--no-video", "--out", str(ev)]
     code, out, err = run_cli(argv, capsys)

@@ -67,8 +67,9 @@ def describe(prov: dict[str, Any] | None) -> list[str]:
         f"trained by: {prov.get('command', '?')}",
         f"biped {prov.get('biped', '?')}, commit {prov.get('commit') or 'unknown (not a git work tree)'}, "
         f"started {prov.get('started', '?')}",
-        f"algorithm: {cfg.get('algo', '?')} ({cfg.get('backend', '?')}), {cfg.get('timesteps', '?')} env steps, "
-        f"{cfg.get('n_envs', '?')} envs, seed {cfg.get('seed', '?')}",
+        f"algorithm: {cfg.get('algo', '?')} ({cfg.get('backend', '?')}), a budget of {cfg.get('timesteps', '?')} "
+        f"env steps, {cfg.get('n_envs', '?')} envs, seed {cfg.get('seed', '?')}",
+        *(f"resumed by: {c}" for c in prov.get("resumed", [])),
     ]
     if robot:
         lines.append(
