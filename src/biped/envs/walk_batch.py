@@ -292,11 +292,12 @@ class BatchedCommandWalk(VecEnv):
 
     def step_wait(self) -> VecEnvStepReturn:
         sim, n = self.sim, self.num_envs
+        kept = np.array([k is not None for k in self._kept])  # walks kept before their push (recovery trials)
         if self.recovery is not None:  # keep the walks whose push starts in this control step
-            kept = np.array([k is not None for k in self._kept])
             starting = ~kept & (sim.time + self.control_dt > self.push_t0[:, 0] + 1e-9)
             if starting.any():
                 self._keep(np.flatnonzero(starting))
+                kept |= starting
         a_raw = self._actions
         bad_action: NDArray[np.bool_] = ~np.asarray(np.isfinite(a_raw).all(axis=1), dtype=bool)
         a = np.minimum(np.maximum(np.where(bad_action[:, None], 0.0, a_raw), -1.0), 1.0)
@@ -339,7 +340,6 @@ class BatchedCommandWalk(VecEnv):
         obs[blown] = self.last_obs[blown]
         terminated = ~healthy
         if self.recovery is not None:  # a trial ends after_s after its push
-            kept = np.array([k is not None for k in self._kept])
             truncated = truncated | (kept & (sim.time >= self.push_t0[:, 0] + self.recovery.after_s - 1e-9))
         done = terminated | truncated
         self.ep_return += reward
