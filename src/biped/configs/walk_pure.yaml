@@ -1,11 +1,12 @@
-# The walking task with a pure policy: configs/walk.yaml with the action as joint angles about the standing pose
-# (no spline gait under it) and without the reference gait in the observation. The same task, reward and budget as
-# the hybrid controller, to say whether the residual is what makes it walk (docs/RESULTS.md).
+# The pure walking task (docs/rl.md "The pure walking task"): the policy's action is the six joint targets of the
+# servos, nothing planned is added at run time. The spline gait is only a motion to imitate in the reward
+# (reward.imitation) and the source of the clock and of the target speed; the observation is the onboard sensors,
+# the command and the clock, as in the walking task.
 algo: ppo
 backend: sbx
 n_envs: 16
 vec_env: batch                # the envs as one MuJoCo batch on every core (biped.envs.walk_batch)
-timesteps: 2000000
+timesteps: 3000000
 seed: 0
 env:
   mount: planar
@@ -17,8 +18,9 @@ env:
     fast_gait: {speed: 0.5, period: 1.2, hip_height_ratio: 0.875, double_support_fraction: 0.1, start_duration: 1.5}
     action: {mode: pure, bound: [0.8, 1.2, 0.8]}   # rad at |a| = 1 about the standing pose (hip, knee, ankle)
     observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock]
-    reward: {tracking: 1.0, tracking_sigma: 0.15, alive: 0.5, lateral: 10.0, vertical: 2.0, orientation: 2.0,
-             pitch: 1.0, roll: 1.0, yaw: 1.0, vertical_accel: 0.005, control: 0.02, action_rate: 0.02}
+    reward: {tracking: 1.0, tracking_sigma: 0.15, imitation: 2.0, imitation_sigma: 0.5, alive: 0.5, lateral: 10.0,
+             vertical: 2.0, orientation: 2.0, pitch: 1.0, roll: 1.0, yaw: 1.0, vertical_accel: 0.005, control: 0.0,
+             action_rate: 0.02}
     randomization:
       mass_scale: {low: 0.9, high: 1.1}         # x each link's mass and inertia
       motor_strength: {low: 0.85, high: 1.15}   # x each servo's torque
@@ -30,7 +32,7 @@ hyper:
   learning_rate: 0.0003
   gamma: 0.99
   batch_size: 512                # PPO minibatch
-  net_arch: [256, 256]
+  net_arch: [128, 128]
   activation: tanh
   ppo: {n_steps: 128, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
         max_grad_norm: 1.0, log_std_init: -2.0}

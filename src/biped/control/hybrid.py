@@ -106,14 +106,16 @@ class HybridController:
         """The servo references of the next ``frame_skip`` physics steps for action ``a`` (clipped to [-1, 1]),
         ``(frame_skip, 6)`` each: the previous action's for ``latency_steps`` steps, then this one's, on the reference
         gait (residual, its clock advancing at the old then the new rate, interpolated between samples) or alone
-        (pure). Advances the reference clock and makes the action the previous action."""
+        (pure, the clock advancing at rate 1). Advances the reference clock and makes the action the previous
+        action."""
         a = np.minimum(np.maximum(np.asarray(a, dtype=np.float64), -1.0), 1.0)
         new, old, rate = self.action_offset(a[: names.N_JOINTS]), self.offset, self.clock_rate(a)
         n, d, g = self.frame_skip, latency_steps, self.gait
         offsets = np.empty((n, names.N_JOINTS))
         offsets[:d], offsets[d:] = old, new
         self.offset, self.prev_action = new, a
-        if self.action.mode == "pure":
+        if self.action.mode == "pure":  # the reference is only the clock (and the reward's): it runs at rate 1
+            self.rk += n
             return offsets, np.zeros((n, names.N_JOINTS))
         rates = np.full(n, rate)
         rates[:d] = self.rate

@@ -376,6 +376,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
             healthy,
             self.controller.rate,
             float(np.abs(sim.joint_torque() * sim.joint_vel()).sum()) if self.task.reward.power > 0 else 0.0,
+            self._pose_error() if self.task.reward.imitation > 0 else 0.0,
         )
         self._vz_prev = float(com_vel[2])
         self._track_window(sim.time, x_now)
@@ -388,6 +389,12 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         info["target_speed_mps"] = float(v_target)
         info["push_force_n"] = pusher.force
         return obs, reward, not healthy, truncated and healthy, info
+
+    def _pose_error(self) -> float:
+        """Σ(q − q_ref)² of the joints against the reference gait at the reference clock now, rad²."""
+        c = self.controller
+        e = self.sim.joint_pos() - c.gait.q[min(c.rk, len(c.gait.q) - 1)]
+        return float(np.dot(e, e))
 
     def _track_window(self, t: float, x: float) -> None:
         """CoM x when the walking window opens and (last seen) before it closes: the walking speed."""

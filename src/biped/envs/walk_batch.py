@@ -181,7 +181,8 @@ class BatchedCommandWalk(VecEnv):
         offsets = np.where(held[:, :, None], self.offset[:, None, :], new[:, None, :])
         self.offset = new
         self.prev_action = a
-        if self.ctrl_cfg.mode == "pure":
+        if self.ctrl_cfg.mode == "pure":  # the clock runs at rate 1
+            self.rk = self.rk + fs
             return offsets, np.zeros((n, fs, names.N_JOINTS))
         timing = self.ctrl_cfg.timing
         rate = 1.0 + timing * a[:, names.N_JOINTS] if timing > 0 else np.ones(n)
@@ -259,7 +260,13 @@ class BatchedCommandWalk(VecEnv):
         w, w4, dt = self.w, self.w4, self.control_dt
         da = a - prev
         rate = self.rate if self.ctrl_cfg.timing > 0 else np.ones(self.num_envs)
-        power = np.abs(self.sim.joint_torque() * self.sim.joint_vel()).sum(axis=1) if w.power > 0 else np.zeros(len(v))
+        n = len(v)
+        power = np.abs(self.sim.joint_torque() * self.sim.joint_vel()).sum(axis=1) if w.power > 0 else np.zeros(n)
+        if w.imitation > 0:
+            e = self.sim.joint_pos() - self.Q[self.level, np.minimum(self.rk, self.Q.shape[1] - 1)]
+            imitation = w.imitation * np.exp(-(e * e).sum(axis=1) / w.imitation_sigma**2)
+        else:
+            imitation = np.zeros(n)
         rates = {
             "reward_tracking": w.tracking * np.exp(-(((v - v_target) / w.tracking_sigma) ** 2)),
             "reward_alive": np.where(healthy, w.alive, 0.0),
@@ -272,6 +279,7 @@ class BatchedCommandWalk(VecEnv):
             "reward_action_rate": -w.action_rate * (da * da).sum(axis=1),
             "reward_pace": -w.pace * (rate - 1.0) ** 2,
             "reward_power": -w.power * power,
+            "reward_imitation": imitation,
         }
         return {k: r * dt for k, r in rates.items()}
 

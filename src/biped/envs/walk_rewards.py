@@ -18,6 +18,9 @@ and the critic's targets stay of order one to ten whatever the control rate.
 - ``reward_power`` = ``−w_power · Σ|τ·q̇|``, the servos' mechanical power (W, every joint, no regeneration: the
   cost of transport's integrand) at the end of the control step: it prices effort itself, where the control
   penalty prices only the distance from the reference gait.
+- ``reward_imitation`` = ``w_imit · exp(−Σ(q − q_ref)²/σ_imit²)``, ``q`` the joint angles at the end of the control
+  step and ``q_ref`` the reference gait's at the reference clock then: the spline gait as a motion to imitate
+  (DeepMimic's pose term), for a pure policy that has no gait under its action.
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ WALK_TERM_KEYS: tuple[str, ...] = (
     "reward_action_rate",
     "reward_pace",
     "reward_power",
+    "reward_imitation",
 )
 
 
@@ -74,8 +78,10 @@ def walk_terms(
     healthy: bool,
     clock_rate: float = 1.0,
     power_w: float = 0.0,
+    pose_error: float = 0.0,
 ) -> dict[str, float]:
-    """Every term, keyed by :data:`WALK_TERM_KEYS` (``power_w``: the servos' mechanical power Σ|τ·q̇|, W)."""
+    """Every term, keyed by :data:`WALK_TERM_KEYS` (``power_w``: the servos' mechanical power Σ|τ·q̇|, W;
+    ``pose_error``: Σ(q − q_ref)² over the joints, rad²)."""
     da = action - prev_action
     rates = {
         "reward_tracking": cfg.tracking * math.exp(-(((v - v_target) / cfg.tracking_sigma) ** 2)),
@@ -88,6 +94,7 @@ def walk_terms(
         "reward_action_rate": -cfg.action_rate * float(np.dot(da, da)),
         "reward_pace": -cfg.pace * (clock_rate - 1.0) ** 2,
         "reward_power": -cfg.power * power_w,
+        "reward_imitation": cfg.imitation * math.exp(-pose_error / cfg.imitation_sigma**2),
     }
     return {k: v * dt for k, v in rates.items()}
 
