@@ -58,7 +58,8 @@ def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str,
     rng = np.random.default_rng(0)
     done_seen = truncated_seen = pushed = 0
     for step in range(400):
-        scale = 0.2 if step < 250 else 1.0  # gentle residuals walk (and truncate), full ones fall
+        # gentle actions walk (and truncate: residuals) or stand (and get pushed: targets), full ones fall
+        scale = (0.2 if not update else 0.05) if step < 250 else 1.0
         actions = rng.uniform(-scale, scale, (n, batch.n_act)).astype(np.float32)
         out = batch.step(actions)
         obs_b, rew_b, done_b, infos = np.asarray(out[0]), out[1], out[2], list(out[3])

@@ -196,6 +196,18 @@ class AlgoConfig(StrictModel):
     extra: dict[str, float | int | str | bool] = Field(default_factory=dict)  # other SB3 keywords (policy_delay ...)
 
 
+class WarmStartConfig(StrictModel):
+    """An imitation warm start of a pure walking policy (:mod:`biped.rl.imitation`): before PPO, the batched envs
+    replay the reference gait for ``steps`` env steps with Gaussian noise of ``noise`` (action units) on the replayed
+    action, and the actor's mean is fitted to the replayed actions and the critic to the discounted returns."""
+
+    steps: Annotated[int, Field(ge=1_000, le=10_000_000)] = 200_000  # env steps, summed over the envs
+    noise: Annotated[float, Field(ge=0.0, le=0.5)] = 0.01
+    epochs: Annotated[int, Field(ge=1, le=200)] = 10
+    learning_rate: Annotated[float, Field(gt=0.0, le=0.1)] = 1e-3
+    batch_size: Annotated[int, Field(ge=16, le=65_536)] = 512
+
+
 class TrainConfig(StrictModel):
     """One training run."""
 
@@ -218,6 +230,22 @@ class TrainConfig(StrictModel):
     # Start from this policy's weights instead of a fresh network (fine-tuning): a model zip's path, or the name of
     # a shipped one in biped/models (``walk.zip``). Same algorithm, backend, observation and action spaces.
     init_from: str | None = None
+    warm_start: WarmStartConfig | None = None  # PPO on the batched pure walking task: imitate its reference first
+
+    @model_validator(mode="after")
+    def _warm_start_needs(self) -> TrainConfig:
+        if self.warm_start is None:
+            return self
+        task = self.env.task
+        pure = task is not None and task.action.mode == "pure"
+        if self.algo != "ppo" or self.backend != "sbx" or self.vec_env != "batch" or not pure:
+            raise ValueError(
+                "warm_start needs algo: ppo, backend: sbx, vec_env: batch and env.task.action.mode: pure "
+                f"(got {self.algo}, {self.backend}, {self.vec_env}, {task.action.mode if task else 'no task'})"
+            )
+        if self.init_from is not None:
+            raise ValueError("warm_start and init_from both set the first weights: keep one")
+        return self
 
 
 def init_model_path(name: str) -> Path:

@@ -66,6 +66,7 @@ from biped.robot.config import load_robot
 
 CONFIG_FILE = "config.yaml"
 RUN_FILE = "run.json"
+WARM_START_FILE = "warm_start.json"  # the imitation warm start's data and fit (biped.rl.imitation)
 FINAL_MODEL = "final_model.zip"
 BEST_MODEL = "eval/best_model.zip"
 
@@ -243,6 +244,12 @@ def train(
             raise
     out.mkdir(parents=True, exist_ok=True)  # only now: a refused config leaves no half-made run folder
     save_config(cfg, out / CONFIG_FILE)
+    if cfg.warm_start is not None:
+        from biped.envs.walk_batch import BatchedCommandWalk
+        from biped.rl.imitation import warm_start
+
+        assert isinstance(env, BatchedCommandWalk)  # the config refuses a warm start on any other env
+        write_json(out / WARM_START_FILE, warm_start(model, env, cfg.warm_start, cfg.hyper.gamma, cfg.seed))
     log = _RunLog(out, cfg, started)
     return _learn(model, cfg, out, log, progress, callbacks or [])
 

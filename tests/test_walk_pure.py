@@ -1,0 +1,149 @@
+"""The pure walking task (``configs/walk_pure.yaml``): the policy's action is the servos' joint targets, reached
+along ramps; the reference gait only runs the clock and the imitation reward; the imitation warm start
+(:mod:`biped.rl.imitation`) learns the reference by regression before PPO."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from biped.control.hybrid import HybridController
+from biped.envs.walk_batch import BatchedCommandWalk
+from biped.envs.walk_config import ACTOR_OBSERVATIONS, ActionConfig, WalkTaskConfig
+from biped.paths import CONFIG_DIR
+from biped.rl.config import TrainConfig, WarmStartConfig
+from biped.rl.imitation import collect, fit
+from conftest import mj
+from test_cli_rl import assert_one_line_error, run_cli
+from test_walk_task import SHORT, V0, make, nominal_task
+
+PURE = {"mode": "pure", "bound": [0.6, 0.7, 0.7]}
+
+
+def test_pure_targets_ramp_from_target_to_target_with_the_slope_as_velocity() -> None:
+    env = make(nominal_task(action=PURE))
+    env.reset(seed=0, options={"speed": V0})
+    c: HybridController = env.controller
+    n, step = env.frame_skip, env.control_dt
+    a1, a2 = np.full(6, 0.2), np.full(6, -0.1)
+    q1, qd1 = c.targets(a1)
+    t1 = c.q_home + a1 * c.bound
+    np.testing.assert_allclose(q1[-1], t1)  # reached at the end of the control step
+    np.testing.assert_allclose(q1[0], c.q_home + (t1 - c.q_home) / n)  # one physics step of the ramp
+    np.testing.assert_allclose(qd1, np.tile((t1 - c.q_home) / step, (n, 1)))
+    # with a latency of d physics steps (one per episode), each ramp starts d steps into its control step and
+    # ends d steps into the next: the reference stays continuous
+    env.reset(seed=0, options={"speed": V0})
+    d, ramp = 3, np.arange(1, n + 1)[:, None] / n
+    q1, qd1 = c.targets(a1, latency_steps=d)
+    q2, qd2 = c.targets(a2, latency_steps=d)
+    t2 = c.q_home + a2 * c.bound
+    np.testing.assert_allclose(q1[:d], np.tile(c.q_home, (d, 1)))  # the reset's standing ramp
+    np.testing.assert_allclose(np.vstack([q1[d:], q2[:d]]), c.q_home + ramp * (t1 - c.q_home))
+    np.testing.assert_allclose(np.vstack([qd1[d:], qd2[:d]]), np.tile((t1 - c.q_home) / step, (n, 1)))
+    np.testing.assert_allclose(q2[d:], t1 + ramp[: n - d] * (t2 - t1))
+    np.testing.assert_allclose(qd2[d:], np.tile((t2 - t1) / step, (n - d, 1)))
+
+
+def test_the_pure_clock_runs_and_the_imitation_reward_measures_the_pose() -> None:
+    w, sigma = 2.0, 0.4
+    env = make(nominal_task(action=PURE, reward={"imitation": w, "imitation_sigma": sigma}))
+    obs, _ = env.reset(seed=0, options={"speed": V0})
+    blocks = env.task.observation
+    sizes = {**ACTOR_OBSERVATIONS, "prev_action": env.task.action.size}
+    start = sum(sizes[b] for b in blocks[: blocks.index("clock")])  # the clock block's offset
+    clocks = [obs[start : start + 2].copy()]
+    for _ in range(10):
+        obs, _, _, _, info = env.step(np.zeros(6, np.float32))
+        clocks.append(obs[start : start + 2].copy())
+        c = env.controller
+        e = mj(env).joint_pos() - c.gait.q[c.rk]
+        assert info["reward_imitation"] == pytest.approx(w * np.exp(-(e @ e) / sigma**2) * env.control_dt)
+    phases = np.unwrap([np.arctan2(s, co) for s, co in clocks])
+    np.testing.assert_allclose(np.diff(phases), 2 * np.pi * env.control_dt / env.gait.params.period, rtol=1e-5)
+    assert env.reference_time == pytest.approx(10 * env.control_dt)
+
+
+def _batch(n: int = 4, **task: Any) -> BatchedCommandWalk:
+    t = nominal_task(action=PURE, command={"low": 0.0, "high": 0.5, "levels": 3}, **task)
+    return BatchedCommandWalk({"task": t, "episode_duration": SHORT}, n, nthread=1)
+
+
+def test_the_reference_action_replays_the_reference_gait() -> None:
+    """Without noise, the reference action's targets are the reference's angles one control step on, so the robot
+    walks the spline gait's way (its joints near the reference's)."""
+    batch = _batch()
+    batch.seed(0)
+    batch.reset()
+    worst = 0.0
+    for _ in range(150):
+        a = batch.reference_action()
+        target = np.clip(batch.q_home + a * batch.bound, batch.q_lower, batch.q_upper)
+        ref = batch.Q[batch.level, np.minimum(batch.rk + batch.frame_skip, batch.Q.shape[1] - 1)]
+        np.testing.assert_allclose(target, ref, atol=1e-12)
+        _, _, done, infos = batch.step(a.astype(np.float32))
+        assert not done.any() and not any(i["fell"] for i in infos)
+        e = batch.sim.joint_pos() - batch.Q[batch.level, batch.rk]
+        worst = max(worst, float(np.abs(e).max()))
+    assert worst < 0.1  # rad: the ramps keep the joints on the reference
+
+
+def test_the_warm_start_fits_the_actor_to_the_reference_and_the_critic_to_the_returns() -> None:
+    from biped.rl.algos import make_model
+
+    batch = _batch(n=4)
+    batch.seed(0)
+    cfg = WarmStartConfig(steps=2_000, noise=0.01, epochs=30, learning_rate=3e-3, batch_size=256)
+    demos = collect(batch, cfg, gamma=0.99, seed=0)
+    assert demos.obs.shape == (2_000, batch.observation_space.shape[0])
+    assert np.all(np.abs(demos.actions) <= 1.0) and demos.value_mask.any()
+    train = TrainConfig.model_validate(
+        {"algo": "ppo", "backend": "sbx", "n_envs": 4, "vec_env": "batch", "hyper": {"net_arch": [32, 32]}}
+    )
+    model = make_model(train, batch, tensorboard_log=None)
+    report = fit(model, demos, cfg, seed=0)
+    assert report["actor_mse_after"] < 0.2 * report["actor_mse_before"]
+    assert report["critic_mse_after"] < 0.2 * report["critic_mse_before"]
+    mean, _ = model.predict(demos.obs, deterministic=True)  # the policy acts with the fitted actor
+    assert np.mean((mean - demos.actions) ** 2) == pytest.approx(report["actor_mse_after"], rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("update", "field"),
+    [
+        ({"algo": "ddpg"}, "warm_start needs algo: ppo"),
+        ({"env": {"task": {"action": {"mode": "residual"}}}}, "env.task.action.mode: pure"),
+        ({"warm_start": {"steps": 10}}, "warm_start.steps"),
+        ({"warm_start": {"noise": 2.0}}, "warm_start.noise"),
+        ({"env": {"task": {"reward": {"imitation_sigma": 0.0}}}}, "imitation_sigma"),
+    ],
+)
+def test_a_bad_warm_start_is_one_line_and_writes_nothing(
+    tmp_path: Path, update: dict[str, Any], field: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cfg = yaml.safe_load((CONFIG_DIR / "walk_pure.yaml").read_text())
+    _merge(cfg, update)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    out = tmp_path / "run"
+    code, _, err = run_cli(["train", "--config", str(path), "--out", str(out)], capsys)
+    assert_one_line_error(code, err, field)
+    assert not out.exists()
+
+
+def _merge(into: dict[str, Any], update: dict[str, Any]) -> None:
+    for k, v in update.items():
+        if isinstance(v, dict) and isinstance(into.get(k), dict):
+            _merge(into[k], v)
+        else:
+            into[k] = v
+
+
+def test_action_mode_pure_has_no_clock_pacing() -> None:
+    with pytest.raises(ValueError, match="timing needs"):
+        ActionConfig.model_validate({"mode": "pure", "timing": 0.2})
+    WalkTaskConfig.model_validate({"action": PURE})
