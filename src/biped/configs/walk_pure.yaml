@@ -6,7 +6,7 @@ algo: ppo
 backend: sbx
 n_envs: 16
 vec_env: batch                # the envs as one MuJoCo batch on every core (biped.envs.walk_batch)
-timesteps: 3000000
+timesteps: 2500000
 seed: 0
 env:
   mount: planar
@@ -29,13 +29,13 @@ env:
       push: {per_episode: 2, impulse: {low: 0.0, high: 2.5}, duration: 0.1}   # N·s on the waist, ± x
     reset_noise: 0.02
 hyper:
-  learning_rate: 0.0003
+  learning_rate: 0.00005          # small steps: the first PPO updates must not undo the warm start (docs/rl.md)
   gamma: 0.99
   batch_size: 512                # PPO minibatch
   net_arch: [128, 128]
   activation: tanh
   ppo: {n_steps: 128, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
-        max_grad_norm: 1.0, log_std_init: -4.5}
+        max_grad_norm: 1.0, log_std_init: -4.5, target_kl: 0.02}
 warm_start: {steps: 200000, noise: 0.01, epochs: 10, learning_rate: 0.001, batch_size: 512}
 checkpoint_freq: 100000
 keep_buffers: 1
