@@ -28,6 +28,7 @@ from typing import Any
 
 from biped.gait.params import load_gait
 from biped.io import write_json
+from biped.paths import MODELS_DIR
 
 ROOT = Path(__file__).resolve().parents[1]
 PUSH_NS = 2.0
@@ -56,6 +57,9 @@ def evaluate_run(out: Path, episodes: int, push_episodes: int) -> dict[str, Any]
     model = best_model_in(out)
     v0 = load_gait().speed
     res: dict[str, Any] = {"model": str(model)}
+    # the spline walk under the same conditions: the model's own zero residual, or, for a pure policy (no spline
+    # under it), the shipped hybrid policy's
+    spline_model = model if _task(model)["action"]["mode"] == "residual" else MODELS_DIR / "walk.zip"
     for name, speed, push, n, spline in (
         ("speed_0.23", v0, None, episodes, False),
         ("speed_0.5", 0.5, None, episodes, False),
@@ -65,7 +69,13 @@ def evaluate_run(out: Path, episodes: int, push_episodes: int) -> dict[str, Any]
     ):
         seed = PUSH_SEED if push is not None else EVAL_SEED
         summary, _, _ = evaluate(
-            model, episodes=n, seed=seed, film_first=False, speed=speed, push=push, spline_only=spline
+            spline_model if spline else model,
+            episodes=n,
+            seed=seed,
+            film_first=False,
+            speed=speed,
+            push=push,
+            spline_only=spline,
         )
         g = summary["gait"]
         stride = g.get("stride_length_m") or {}
@@ -80,6 +90,14 @@ def evaluate_run(out: Path, episodes: int, push_episodes: int) -> dict[str, Any]
         }
         print(f"{out.name} {name}: {res[name]}", flush=True)
     return res
+
+
+def _task(model: Path) -> dict[str, Any]:
+    """The walking-task block a model zip was trained with."""
+    from biped.rl.algos import read_model_meta
+
+    task = read_model_meta(model)[1]["task"]
+    return task if isinstance(task, dict) else task.model_dump()
 
 
 def main() -> None:

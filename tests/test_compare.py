@@ -104,5 +104,8 @@ def test_eval_and_compare_cli_use_the_robot_file(
     # the policy ran on the heavy robot too (it used to get the default one whatever --robot said)
     assert result["m"]["com_height_m"]["mean"] > com["default"] + 0.01
     assert "All scored alike" in (out / "compare.md").read_text()
+    assert (out / "joints.png").stat().st_size > 10_000  # the joint traces of both controllers
+    rows = {r["metric"]: r for r in result["table"]}
+    assert rows["cadence"]["spline_pid"] == pytest.approx(60 * 2 / load_gait().period, rel=0.25)  # two steps a cycle
     code, err = _cli(["eval", model, "--robot", str(tmp_path / "none.yaml"), "--out", str(tmp_path / "x")], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and "none.yaml" in err and "Traceback" not in err

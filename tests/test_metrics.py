@@ -35,6 +35,8 @@ def _trajectory() -> Trajectory:
     sole = np.zeros((N, 2, 3))
     sole[:, 0, 0] = [0, 0, 0.1, 0.15, 0.2, 0.2, 0.3, 0.4, 0.5, 0.5, 0.5]
     sole[:, 1, 0] = [0, 0.05, 0.08, 0.1, 0.1, 0.2, 0.4, 0.5, 0.5, 0.5, 0.5]
+    sole[:, 0, 2] = [0, 0, 0.02, 0.04, 0, 0, 0.05, 0.03, 0, 0.01, 0]  # swing peaks 0.04, 0.05 (the flicker: none)
+    sole[:, 1, 2] = [0, 0.03, 0.01, 0, 0, 0.02, 0.06, 0, 0, 0, 0]  # 0.03, 0.06
     contact = np.stack([LEFT, RIGHT], axis=1).astype(bool)
     return Trajectory(
         t=t,
@@ -78,6 +80,11 @@ def test_metrics_match_hand_computation(robot: RobotConfig) -> None:
     assert m["waist_pitch_rad_std"] == pytest.approx(0.1 * np.sqrt(120 / 121))
     assert m["energy_j"] == pytest.approx(2.0)  # 2 W for 1 s
     assert m["cost_of_transport"] == pytest.approx(2.0 / (robot.total_mass * 9.81 * 1.0))
+    assert m["cadence_steps_per_min"] == pytest.approx(240.0)  # 4 touchdowns in 1 s
+    assert m["foot_clearance_m"] == pytest.approx((0.04 + 0.05 + 0.03 + 0.06) / 4)
+    ranges = m["joint_range_rad"]
+    assert ranges["left_knee"] == pytest.approx(0.4) and ranges["left_hip"] == 0.0
+    assert ranges["left_ankle"] == 0.0  # its step to -1 comes after the fall
     json.dumps(m)  # JSON-ready
 
 
@@ -92,6 +99,7 @@ def test_undefined_metrics_are_null(robot: RobotConfig) -> None:
     m0 = gait_metrics(still, robot, fall_time=None)
     assert m0["cost_of_transport"] is None and m0["mean_speed_mps"] is None
     assert m0["stride_length_m"] == {"mean": None, "std": None}
+    assert m0["foot_clearance_m"] is None
 
 
 def test_waist_pitch_of_a_pure_pitch_rotation() -> None:

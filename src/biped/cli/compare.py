@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from biped.cli.common import bounded_float, positive_int
 from biped.cli.evaluate import add_policy_robot_arg, policy_robot
 from biped.errors import ConfigError
 from biped.paths import MODELS_DIR
+
+if TYPE_CHECKING:
+    from biped.sim.trajectory import Trajectory
 
 #: The shipped policies: the paper's DDPG and the walking task's hybrid controller.
 DEFAULT_MODELS = (MODELS_DIR / "ddpg_paper.zip", MODELS_DIR / "walk.zip")
@@ -41,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _compare(args: argparse.Namespace) -> int:
     from biped.io import atomic_write_text, write_json
-    from biped.rl.compare import compare, markdown_table, plot_comparison
+    from biped.rl.compare import compare, markdown_table, plot_comparison, plot_joint_traces
     from biped.rl.train import best_model_in
 
     paths = []
@@ -49,7 +53,8 @@ def _compare(args: argparse.Namespace) -> int:
         if not src.exists():
             raise ConfigError(f"{src}: no such run folder or model file")
         paths.append(best_model_in(src) if src.is_dir() else src)
-    result = compare(paths, policy_robot(args), args.friction, args.duration, args.episodes, args.speed)
+    trajectories: dict[str, Trajectory] = {}
+    result = compare(paths, policy_robot(args), args.friction, args.duration, args.episodes, args.speed, trajectories)
     if args.robot is not None:
         result["robot_file"] = str(args.robot)
     out: Path = args.out
@@ -57,6 +62,7 @@ def _compare(args: argparse.Namespace) -> int:
     write_json(out / "compare.json", result)
     atomic_write_text(out / "compare.md", table)
     plot_comparison(result, out / "compare.png")
+    plot_joint_traces(trajectories, out / "joints.png")
     print(table, end="")
-    print(f"wrote {out / 'compare.json'}, {out / 'compare.md'}, {out / 'compare.png'}")
+    print(f"wrote {out / 'compare.json'}, {out / 'compare.md'}, {out / 'compare.png'}, {out / 'joints.png'}")
     return 0

@@ -16,7 +16,7 @@ env:
   task:
     command: {low: 0.0, high: 0.5, levels: 11}     # m/s, one reference gait per level; 0.23 = configs/gait.yaml
     fast_gait: {speed: 0.5, period: 1.2, hip_height_ratio: 0.875, double_support_fraction: 0.1, start_duration: 1.5}
-    action: {mode: pure, bound: [0.6, 0.7, 0.7]}   # rad at |a| = 1 about the standing pose (hip, knee, ankle)
+    action: {mode: pure, bound: [1.2, 1.0, 1.2]}   # rad at |a| = 1 about the standing pose (hip, knee, ankle)
     observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock]
     reward: {tracking: 1.0, tracking_sigma: 0.15, imitation: 2.0, imitation_sigma: 0.5, alive: 0.5, lateral: 10.0,
              vertical: 2.0, orientation: 2.0, pitch: 1.0, roll: 1.0, yaw: 1.0, vertical_accel: 0.005, control: 0.0,
@@ -29,14 +29,14 @@ env:
       push: {per_episode: 2, impulse: {low: 0.0, high: 2.5}, duration: 0.1}   # N·s on the waist, ± x
     reset_noise: 0.02
 hyper:
-  learning_rate: 0.00005          # small steps: the first PPO updates must not undo the warm start (docs/rl.md)
+  learning_rate: 0.0001           # small steps: the first PPO updates must not undo the warm start (docs/pure.md)
   gamma: 0.99
   batch_size: 512                # PPO minibatch
   net_arch: [128, 128]
   activation: tanh
   ppo: {n_steps: 128, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
-        max_grad_norm: 1.0, log_std_init: -4.5, target_kl: 0.02}
-warm_start: {steps: 200000, noise: 0.01, epochs: 10, learning_rate: 0.001, batch_size: 512}
+        max_grad_norm: 1.0, log_std_init: -3.0, target_kl: 0.02}
+warm_start: {steps: 200000, noise: 0.05, epochs: 10, learning_rate: 0.001, batch_size: 512}
 checkpoint_freq: 100000
 keep_buffers: 1
 eval_freq: 50000

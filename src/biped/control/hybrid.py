@@ -76,7 +76,6 @@ class HybridController:
         self.rk, self.rf = 0, 0.0  # the reference gait's time, in physics steps: index and fraction
         self.rate = 1.0  # the reference clock's rate now applied
         self.offset = self.action_offset(np.zeros(names.N_JOINTS))
-        self.ramp_from = self.offset.copy()  # pure: where the ramp to the current target started
         self.prev_action = np.zeros(self.n_actions)
 
     @property
@@ -107,16 +106,17 @@ class HybridController:
         """The servo references of the next ``frame_skip`` physics steps for action ``a`` (clipped to [-1, 1]),
         ``(frame_skip, 6)`` each: the previous action's for ``latency_steps`` steps, then this one's, on the reference
         gait (residual, its clock advancing at the old then the new rate, interpolated between samples) or alone
-        (pure: ramps from target to target, :meth:`_ramps`). Advances the reference clock and makes the action the
-        previous action."""
+        (pure: the targets themselves, held, with a zero reference velocity; the clock advancing at rate 1). Advances
+        the reference clock and makes the action the previous action."""
         a = np.minimum(np.maximum(np.asarray(a, dtype=np.float64), -1.0), 1.0)
         new, old, rate = self.action_offset(a[: names.N_JOINTS]), self.offset, self.clock_rate(a)
         n, d, g = self.frame_skip, latency_steps, self.gait
-        if self.action.mode == "pure":
-            return self._ramps(new, a, d)
         offsets = np.empty((n, names.N_JOINTS))
         offsets[:d], offsets[d:] = old, new
         self.offset, self.prev_action = new, a
+        if self.action.mode == "pure":  # the reference gait is only the clock (and the reward's): it runs at rate 1
+            self.rk += n
+            return offsets, np.zeros((n, names.N_JOINTS))
         rates = np.full(n, rate)
         rates[:d] = self.rate
         # reference time at the start of each physics step; with rate 1 these are exact integers (no interpolation)
@@ -133,23 +133,6 @@ class HybridController:
         self.rk, self.rf = self.rk + math.floor(end), end - math.floor(end)
         self.rate = rate
         return np.minimum(np.maximum(q + offsets, self.q_lower), self.q_upper), qd
-
-    def _ramps(
-        self, new: NDArray[np.float64], a: NDArray[np.float64], d: int
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Pure mode's servo references: a straight ramp from the last target to the new one, reached one control
-        step after it arrives (the last ramp goes on for the ``d`` latency steps), with the ramp's slope as ``q̇_ref``:
-        the servo moves to each target within a control step instead of lagging it by its damping. The reference
-        gait is only the clock (and the reward's): it runs at rate 1."""
-        n, old, start = self.frame_skip, self.offset, self.ramp_from
-        j = np.arange(n)[:, None]
-        held = j < d
-        q = np.where(held, start + (n - d + j + 1) / n * (old - start), old + (j - d + 1) / n * (new - old))
-        step = n * self.gait.dt  # the control step, s
-        qd = np.where(held, (old - start) / step, (new - old) / step)
-        self.ramp_from, self.offset, self.prev_action = old, new, a
-        self.rk += n
-        return q, qd
 
     def observation(self, readings: Readings) -> NDArray[np.float32]:
         """The actor's observation: the configured blocks in order, each scaled by :data:`OBS_SCALE` (the IMU

@@ -76,6 +76,8 @@ class BatchedCommandWalk(VecEnv):
         self.bound = env.controller.bound
         self.q_lower, self.q_upper = env.q_lower, env.q_upper
         self.q_home = env.controller.q_home
+        gains = env.servos.gains
+        self.lead = gains.kd / gains.kp  # s: how far a held target must lead the reference (reference_action)
         self.n_act, self.obs_names = env.n_actions, env.obs_names
         self.max_steps = env.max_steps
         self.healthy_z, self.max_tilt = env.healthy_z_range, env.max_tilt
@@ -89,7 +91,6 @@ class BatchedCommandWalk(VecEnv):
         self.command = np.zeros(n)
         self.rk, self.rf, self.rate = np.zeros(n, dtype=np.int64), np.zeros(n), np.ones(n)
         self.offset = np.zeros((n, names.N_JOINTS))
-        self.ramp_from = np.zeros((n, names.N_JOINTS))  # pure: where the ramp to the current target started
         self.prev_action = np.zeros((n, self.n_act))
         self.k, self.steps = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         self.latency = np.zeros(n, dtype=np.int64)
@@ -108,7 +109,7 @@ class BatchedCommandWalk(VecEnv):
         self._kept: list[tuple[dict[str, NDArray[np.float64]], dict[str, Any]] | None] = [None] * n
 
     #: The task's rows that a push-recovery trial restores (with the physics), besides the observation.
-    _TRIAL_ROWS = ("rk", "rf", "rate", "offset", "ramp_from", "prev_action", "k", "steps", "x0", "vz_prev")
+    _TRIAL_ROWS = ("rk", "rf", "rate", "offset", "prev_action", "k", "steps", "x0", "vz_prev")
 
     # ------------------------------------------------------------------ episodes
     def _reset_envs(self, ids: Sequence[int] | NDArray[np.int64]) -> None:
@@ -137,7 +138,6 @@ class BatchedCommandWalk(VecEnv):
         sim.reset(ids, poses, x=self.waist_x0[self.level[ids]], pitch=env.gait_base.waist_pitch)
         self.rk[ids], self.rf[ids], self.rate[ids] = 0, 0.0, 1.0
         self.offset[ids] = 0.0 if self.ctrl_cfg.mode == "residual" else self._pure(np.zeros((len(ids), 6)))
-        self.ramp_from[ids] = self.offset[ids]
         self.prev_action[ids] = 0.0
         self.k[ids], self.steps[ids] = 0, 0
         self.x0[ids] = sim.com_pos()[ids, 0]
@@ -171,12 +171,15 @@ class BatchedCommandWalk(VecEnv):
         return obs
 
     def reference_action(self) -> NDArray[np.float64]:
-        """Pure mode: the action of every env whose targets replay the reference gait over the next control step
-        (its angles one control step ahead, as a share of the bound about the standing pose, clipped to [-1, 1]):
-        the labels of an imitation warm start (:mod:`biped.rl.imitation`)."""
+        """Pure mode: the action of every env whose held targets make its servos follow the reference gait over the
+        next control step, as a share of the bound about the standing pose (clipped to [-1, 1]): the reference's
+        angles mid-step, led by ``kd/kp`` times its velocities, which is the velocity feed-forward the spline walk
+        gives its PID (``kp·(q_ref + kd/kp·q̇_ref − q) − kd·q̇ = kp·(q_ref − q) + kd·(q̇_ref − q̇)``). The labels of an
+        imitation warm start (:mod:`biped.rl.imitation`)."""
         if self.ctrl_cfg.mode != "pure":
             raise ConfigError("a reference action is the pure action's (action.mode: pure)")
-        q = self.Q[self.level, np.minimum(self.rk + self.frame_skip, self.Q.shape[1] - 1)]
+        k = np.minimum(self.rk + self.frame_skip // 2, self.Q.shape[1] - 1)
+        q = self.Q[self.level, k] + self.lead * self.QD[self.level, k]
         a: NDArray[np.float64] = np.clip((q - self.q_home) / self.bound, -1.0, 1.0)
         return a
 
@@ -190,22 +193,12 @@ class BatchedCommandWalk(VecEnv):
         joint = a[:, : names.N_JOINTS]
         new = joint * self.bound if self.ctrl_cfg.mode == "residual" else self._pure(joint)
         held = np.arange(fs)[None, :] < self.latency[:, None]  # (N, fs): the previous action's steps
-        if self.ctrl_cfg.mode == "pure":  # HybridController._ramps; the clock runs at rate 1
-            old, start, d = self.offset[:, None, :], self.ramp_from[:, None, :], self.latency[:, None, None]
-            j = np.arange(fs)[None, :, None]
-            q = np.where(
-                held[:, :, None],
-                start + (fs - d + j + 1) / fs * (old - start),
-                old + (j - d + 1) / fs * (new[:, None, :] - old),
-            )
-            step = fs * self.dt
-            qd = np.where(held[:, :, None], (old - start) / step, (new[:, None, :] - old) / step)
-            self.ramp_from, self.offset, self.prev_action = self.offset, new, a
-            self.rk = self.rk + fs
-            return q, qd
         offsets = np.where(held[:, :, None], self.offset[:, None, :], new[:, None, :])
         self.offset = new
         self.prev_action = a
+        if self.ctrl_cfg.mode == "pure":  # the clock runs at rate 1
+            self.rk = self.rk + fs
+            return offsets, np.zeros((n, fs, names.N_JOINTS))
         timing = self.ctrl_cfg.timing
         rate = 1.0 + timing * a[:, names.N_JOINTS] if timing > 0 else np.ones(n)
         rates = np.where(held, self.rate[:, None], rate[:, None])

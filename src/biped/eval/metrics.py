@@ -22,6 +22,9 @@ a ROS recording are measured the same way. Definitions (``docs/gait.md`` repeats
   ``torque_limited_share``: the share of joint-samples whose torque is within 1 % of the stall torque of that
   envelope (the current limit, or the torque-speed line while driving); ``above_no_load_speed_share``: the share of
   joint-samples faster than the no-load speed (where the motor can only brake).
+* ``cadence_steps_per_min``: touchdowns of both feet per minute of the run; ``joint_range_rad``: per joint, the
+  largest minus the smallest angle up to the fall; ``foot_clearance_m``: the mean over the swings that end in a
+  touchdown of the highest point the swing sole reached (the floor at z = 0).
 * ``energy_j``: ``sum_t sum_j |tau_j * qd_j| * dt``, the positive and negative mechanical work of all joints
   counted alike (no regeneration); ``cost_of_transport`` = energy / (m g distance), null unless the robot moved
   forward at least 1 cm.
@@ -103,6 +106,17 @@ def _placement_error(traj: Trajectory, td: list[NDArray[np.int64]], planned: NDA
     return float(np.mean(errors)) if errors else None
 
 
+def _clearance(traj: Trajectory, td: list[NDArray[np.int64]]) -> float | None:
+    """Mean over the swings that end in a touchdown of the swing sole's highest point, m (None: no swing)."""
+    peaks = []
+    for side, idx in enumerate(td):
+        down = np.flatnonzero(traj.contact[:, side])
+        for i in idx:
+            lift = down[down < i].max() + 1 if (down < i).any() else 0
+            peaks.append(float(traj.sole_pos[lift:i, side, 2].max()))
+    return float(np.mean(peaks)) if peaks else None
+
+
 def gait_metrics(
     traj: Trajectory,
     robot: RobotConfig,
@@ -156,6 +170,9 @@ def gait_metrics(
         "torque_speed_excess_nm": float(excess.max()),
         "torque_limited_share": float(limited.mean()),
         "above_no_load_speed_share": float((np.abs(traj.qd) > robot.velocity_limit).mean()),
+        "cadence_steps_per_min": 60.0 * sum(int(i.size) for i in td) / elapsed if elapsed > 0 else None,
+        "joint_range_rad": {n: float(v) for n, v in zip(JOINT_NAMES, np.ptp(traj.q[keep], axis=0), strict=True)},
+        "foot_clearance_m": _clearance(traj, td),
         "energy_j": energy,
         "cost_of_transport": energy / weight_distance if distance >= MIN_DISTANCE_M else None,
     }

@@ -37,6 +37,11 @@ ROWS: tuple[tuple[str, tuple[str, ...], str], ...] = (
     ("stride length (std)", ("stride_length_m", "std"), "m"),
     ("touchdowns, left", ("touchdowns", "left"), "-"),
     ("touchdowns, right", ("touchdowns", "right"), "-"),
+    ("cadence", ("cadence_steps_per_min",), "steps/min"),
+    ("foot clearance", ("foot_clearance_m",), "m"),
+    ("hip range, left", ("joint_range_rad", "left_hip"), "rad"),
+    ("knee range, left", ("joint_range_rad", "left_knee"), "rad"),
+    ("ankle range, left", ("joint_range_rad", "left_ankle"), "rad"),
     ("CoM height (mean)", ("com_height_m", "mean"), "m"),
     ("CoM height (std)", ("com_height_m", "std"), "m"),
     ("waist pitch (std)", ("waist_pitch_rad_std",), "rad"),
@@ -128,11 +133,13 @@ def compare(
     duration: float = 20.0,
     episodes: int = 3,
     speed: float | None = None,
+    trajectories: dict[str, Trajectory] | None = None,
 ) -> dict[str, Any]:
     """Run the spline walk and ``episodes`` episodes of each policy on a floor of friction ``friction`` with
     ``robot`` (None: the robot of the first policy's env), each lasting up to ``duration`` s, all scored by the
     rules of the module docstring. Walking-task policies walk at ``speed`` (None: ``configs/gait.yaml``'s speed,
-    the spline walk's) on the nominal robot. Returns ``{"columns": [...], "table": [...], <column>: metrics}``."""
+    the spline walk's) on the nominal robot. Returns ``{"columns": [...], "table": [...], <column>: metrics}``;
+    ``trajectories``, if given, receives each column's first run (:func:`plot_joint_traces`)."""
     from biped.control.pid import load_gains
     from biped.eval.walk import run_walk
     from biped.gait.params import load_gait
@@ -162,10 +169,14 @@ def compare(
         columns.append(label)
         per_ep = [_scored(e.traj, env.robot, float(e.traj.t[-1]) if (e.fell or e.nonfinite) else None) for e in eps]
         results[label] = _mean_metrics(per_ep)
+        if trajectories is not None:
+            trajectories[label] = eps[0].traj
         policies[label] = {"model": str(path), "env": summary["env"], "fall_rate": summary["fall_rate"]}
     assert run_robot is not None
     walk = run_walk(run_robot, gait, load_gains(), duration=duration, friction=friction, record_video=False)
     results["spline_pid"] = _scored(walk.trajectory, run_robot, walk.fall_time)
+    if trajectories is not None:
+        trajectories["spline_pid"] = walk.trajectory
     table = [
         {"metric": label, "unit": unit, **{c: _get(results[c], path) for c in columns}} for label, path, unit in ROWS
     ]
@@ -254,4 +265,30 @@ def plot_comparison(result: dict[str, Any], path: str | Path) -> Path:
     for ax in list(axes.flat)[len(rows) :]:
         ax.axis("off")
     fig.suptitle(f"Spline + PID walk vs trained policies (friction {result['friction']}, {result['duration_s']:.0f} s)")
+    return save_figure(fig, path, dpi=110)
+
+
+def plot_joint_traces(trajectories: dict[str, Trajectory], path: str | Path, start_s: float = 6.0) -> Path:
+    """The left leg's hip, knee and ankle angles and the left sole's height over two gait cycles (2.6 s from
+    ``start_s``, mid-walk), one line per controller: how their gaits differ in shape."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True, layout="constrained")
+    for label, traj in trajectories.items():
+        keep = (traj.t >= start_s) & (traj.t <= start_s + 2.6)
+        t = traj.t[keep] - start_s
+        for j, ax in enumerate(axes[:3]):
+            ax.plot(t, traj.q[keep, j], label=_header(label))
+        axes[3].plot(t, traj.sole_pos[keep, 0, 2] * 100, label=_header(label))
+    for ax, name in zip(
+        axes, ("left hip [rad]", "left knee [rad]", "left ankle [rad]", "left sole height [cm]"), strict=True
+    ):
+        ax.set_ylabel(name, fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[3].set_xlabel(f"time from {start_s:.0f} s [s]")
+    fig.suptitle("Joint angles and foot height over two gait cycles")
     return save_figure(fig, path, dpi=110)
