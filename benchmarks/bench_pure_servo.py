@@ -1,12 +1,17 @@
-"""How should a pure policy's joint targets reach the servos? The reference gait replayed as targets, open loop, one
-target per control step, in the pure walking task (``configs/walk_pure.yaml``, its training randomization on):
+"""How should a pure policy's joint targets drive the servos? The reference gait replayed as targets, open loop, one
+target per control step, in the pure walking task (``configs/walk_pure.yaml``, its training randomization on, no
+pushes), three ways:
 
-- ``held``: each target held for the control step with a zero reference velocity (a plain position command);
-- ``ramped``: the pure action's servo references, a ramp to each target with its slope as the reference velocity
-  (:meth:`biped.control.hybrid.HybridController.targets`), the interface the pure task uses.
+- ``held``: the reference's angles one control step ahead, held (the pure action: a position command, zero
+  reference velocity). The Table II PID's D gain then brakes every motion: the joints lag the reference.
+- ``held, led``: the reference's angles mid-step plus ``kd/kp`` times its velocities, held: through the P term this
+  is the velocity feed-forward the spline walk gives the PID. The imitation warm start's labels
+  (:meth:`biped.envs.walk_batch.BatchedCommandWalk.reference_action`).
+- ``ramped``: a ramp to each target over the control step with its slope as the reference velocity (an interface the
+  pure task does not use: the D gain turns target noise divided by the control step into torque).
 
-For each, at 0, 0.23 and 0.5 m/s and with Gaussian noise of each ``--noise`` on the action (a policy's exploration):
-episodes fallen, distance walked and the worst joint RMSE against the reference.
+For each, at 0, 0.23 and 0.5 m/s and with Gaussian noise of each ``--noise`` (rad) on the targets (a policy's
+exploration): episodes fallen, distance walked and the worst joint RMSE against the reference.
 
     .venv/bin/python benchmarks/bench_pure_servo.py [--episodes 3] [--out docs/data/bench_pure_servo.json]
 """
@@ -28,24 +33,26 @@ from biped.paths import CONFIG_DIR
 SPEEDS = (0.0, 0.23, 0.5)
 
 
-def replay(env: BipedCommandWalkEnv, ramped: bool, speed: float, noise: float, seed: int) -> dict[str, Any]:
-    """One episode of the reference replayed as pure targets; the env's own step for ``ramped``, else the same
-    targets held with a zero reference velocity through the env's servos."""
+def replay(env: BipedCommandWalkEnv, mode: str, speed: float, noise: float, seed: int) -> dict[str, Any]:
+    """One 20-s episode of the reference replayed as targets in ``mode`` (module docstring)."""
     rng = np.random.default_rng(seed)
     env.reset(seed=seed, options={"speed": speed})
     c, sim, n = env.controller, env.sim, env.frame_skip
-    x0, errors, fell = float(sim.com_pos()[0]), [], False
+    g, lead, last = c.gait, env.servos.gains.kd / env.servos.gains.kp, len(c.gait.q) - 1
+    x0, errors, fell, target = float(sim.com_pos()[0]), [], False, c.q_home.copy()
     for _ in range(env.max_steps):
-        k = min(c.rk + n, len(c.gait.q) - 1)
-        a = np.clip((c.gait.q[k] - c.q_home) / c.bound + rng.normal(0.0, noise, 6), -1.0, 1.0)
-        if ramped:
-            _, _, fell, _, _ = env.step(a.astype(np.float32))
-        else:
-            target = c.action_offset(a)
-            env.servos.track_each(np.tile(target, (n, 1)), np.zeros((n, 6)))
+        k_next, k_mid = min(c.rk + n, last), min(c.rk + n // 2, last)
+        new = g.q[k_next] if mode != "held, led" else g.q[k_mid] + lead * g.qd[k_mid]
+        new = np.clip(new + rng.normal(0.0, noise, 6), env.q_lower, env.q_upper)
+        if mode == "ramped":
+            ramp = target + np.arange(1, n + 1)[:, None] / n * (new - target)
+            env.servos.track_each(ramp, np.tile((new - target) / env.control_dt, (n, 1)))
             c.rk += n
             fell = not env.is_healthy(sim.waist_rpy())
-        errors.append(sim.joint_pos() - c.gait.q[min(c.rk, len(c.gait.q) - 1)])
+        else:
+            _, _, fell, _, _ = env.step(((new - c.q_home) / c.bound).astype(np.float32))
+        target = new
+        errors.append(sim.joint_pos() - g.q[min(c.rk, last)])
         if fell:
             break
     rmse = np.sqrt(np.mean(np.square(errors), axis=0))
@@ -55,21 +62,21 @@ def replay(env: BipedCommandWalkEnv, ramped: bool, speed: float, noise: float, s
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=3)
-    parser.add_argument("--noise", type=float, nargs="+", default=[0.0, 0.01, 0.02])
+    parser.add_argument("--noise", type=float, nargs="+", default=[0.0, 0.01, 0.03])
     parser.add_argument("--out", type=Path, default=Path("docs/data/bench_pure_servo.json"))
     args = parser.parse_args()
     cfg = yaml.safe_load((CONFIG_DIR / "walk_pure.yaml").read_text())
     task = evaluation_task(WalkTaskConfig.model_validate(cfg["env"]["task"]), randomize=True)
     env = BipedCommandWalkEnv(task=task, episode_duration=cfg["env"]["episode_duration"])
     rows = []
-    print("| targets | action noise | command, m/s | fell | distance, m (mean) | worst joint RMSE, rad |")
+    print("| targets | target noise, rad | command, m/s | fell | distance, m (mean) | worst joint RMSE, rad |")
     print("|---|---|---|---|---|---|")
-    for ramped in (False, True):
+    for mode in ("held", "held, led", "ramped"):
         for noise in args.noise:
             for speed in SPEEDS:
-                eps = [replay(env, ramped, speed, noise, seed) for seed in range(args.episodes)]
+                eps = [replay(env, mode, speed, noise, seed) for seed in range(args.episodes)]
                 row = {
-                    "targets": "ramped" if ramped else "held",
+                    "targets": mode,
                     "noise": noise,
                     "command_mps": speed,
                     "fell": sum(e["fell"] for e in eps),

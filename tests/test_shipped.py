@@ -1,13 +1,17 @@
-"""The shipped walking policy is what the docs say it is: a small fixed evaluation of ``models/walk.zip``.
+"""The shipped walking policies are what the docs say they are: small fixed evaluations of ``models/walk.zip`` and
+``models/walk_pure.zip``.
 
 The docs report, on the current physics, no fall in 150 nominal episodes at 0.23, 0.5 and 0 m/s with the speed
 within 10 % of the command (0.03 m/s at 0), and 89 of 100 fresh 2-N·s pushes survived (seeds 5,000,000 on). Here:
 one episode at each speed and the first eight of those pushes, with the bounds set before they were run: no fall
 and the speed bound at each speed, at least 6 of the 8 pushes survived (89 % gives 7.1 on average; 5 or fewer has
-a chance of about 4 %, and the seeds are fixed, so the test gives the same answer every run).
+a chance of about 4 %, and the seeds are fixed, so the test gives the same answer every run). The pure policy
+(docs/pure.md): one episode at each speed, no fall and the same speed bounds.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import pytest
 
@@ -15,12 +19,14 @@ from biped.paths import MODELS_DIR
 from biped.rl.evaluate import EVAL_SEED, evaluate
 
 WALK = MODELS_DIR / "walk.zip"
+WALK_PURE = MODELS_DIR / "walk_pure.zip"
 PUSH_SEED = 5_000_000  # the docs' fresh push seeds
 
 
+@pytest.mark.parametrize("model", [WALK, WALK_PURE], ids=["hybrid", "pure"])
 @pytest.mark.parametrize(("speed", "tolerance"), [(0.2308, 0.1 * 0.2308), (0.5, 0.05), (0.0, 0.03)])
-def test_the_shipped_policy_walks_at_its_commands(speed: float, tolerance: float) -> None:
-    summary, _, _ = evaluate(WALK, episodes=1, seed=EVAL_SEED, film_first=False, speed=speed)
+def test_the_shipped_policy_walks_at_its_commands(model: Path, speed: float, tolerance: float) -> None:
+    summary, _, _ = evaluate(model, episodes=1, seed=EVAL_SEED, film_first=False, speed=speed)
     assert summary["fall_rate"] == 0.0
     assert summary["gait"]["walking_speed_mps"] == pytest.approx(speed, abs=tolerance)
 

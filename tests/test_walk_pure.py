@@ -21,32 +21,23 @@ from conftest import mj
 from test_cli_rl import assert_one_line_error, run_cli
 from test_walk_task import SHORT, V0, make, nominal_task
 
-PURE = {"mode": "pure", "bound": [0.6, 0.7, 0.7]}
+PURE = {"mode": "pure", "bound": [1.2, 1.0, 1.2]}
 
 
-def test_pure_targets_ramp_from_target_to_target_with_the_slope_as_velocity() -> None:
+def test_pure_targets_are_held_position_commands_after_the_latency() -> None:
     env = make(nominal_task(action=PURE))
     env.reset(seed=0, options={"speed": V0})
     c: HybridController = env.controller
-    n, step = env.frame_skip, env.control_dt
+    n = env.frame_skip
     a1, a2 = np.full(6, 0.2), np.full(6, -0.1)
     q1, qd1 = c.targets(a1)
-    t1 = c.q_home + a1 * c.bound
-    np.testing.assert_allclose(q1[-1], t1)  # reached at the end of the control step
-    np.testing.assert_allclose(q1[0], c.q_home + (t1 - c.q_home) / n)  # one physics step of the ramp
-    np.testing.assert_allclose(qd1, np.tile((t1 - c.q_home) / step, (n, 1)))
-    # with a latency of d physics steps (one per episode), each ramp starts d steps into its control step and
-    # ends d steps into the next: the reference stays continuous
-    env.reset(seed=0, options={"speed": V0})
-    d, ramp = 3, np.arange(1, n + 1)[:, None] / n
-    q1, qd1 = c.targets(a1, latency_steps=d)
+    t1, t2 = c.q_home + a1 * c.bound, c.q_home + a2 * c.bound
+    np.testing.assert_allclose(q1, np.tile(t1, (n, 1)))
+    d = 3  # the last target for d physics steps, then the new one; never a reference velocity
     q2, qd2 = c.targets(a2, latency_steps=d)
-    t2 = c.q_home + a2 * c.bound
-    np.testing.assert_allclose(q1[:d], np.tile(c.q_home, (d, 1)))  # the reset's standing ramp
-    np.testing.assert_allclose(np.vstack([q1[d:], q2[:d]]), c.q_home + ramp * (t1 - c.q_home))
-    np.testing.assert_allclose(np.vstack([qd1[d:], qd2[:d]]), np.tile((t1 - c.q_home) / step, (n, 1)))
-    np.testing.assert_allclose(q2[d:], t1 + ramp[: n - d] * (t2 - t1))
-    np.testing.assert_allclose(qd2[d:], np.tile((t2 - t1) / step, (n - d, 1)))
+    np.testing.assert_allclose(q2, np.vstack([np.tile(t1, (d, 1)), np.tile(t2, (n - d, 1))]))
+    assert not qd1.any() and not qd2.any()
+    assert c.rk == 2 * n  # the clock ran two control steps
 
 
 def test_the_pure_clock_runs_and_the_imitation_reward_measures_the_pose() -> None:
@@ -68,28 +59,32 @@ def test_the_pure_clock_runs_and_the_imitation_reward_measures_the_pose() -> Non
     assert env.reference_time == pytest.approx(10 * env.control_dt)
 
 
-def _batch(n: int = 4, **task: Any) -> BatchedCommandWalk:
-    t = nominal_task(action=PURE, command={"low": 0.0, "high": 0.5, "levels": 3}, **task)
+def _batch(n: int = 4, top: float = 0.5, **task: Any) -> BatchedCommandWalk:
+    t = nominal_task(action=PURE, command={"low": 0.0, "high": top, "levels": 3}, **task)
     return BatchedCommandWalk({"task": t, "episode_duration": SHORT}, n, nthread=1)
 
 
-def test_the_reference_action_replays_the_reference_gait() -> None:
-    """Without noise, the reference action's targets are the reference's angles one control step on, so the robot
-    walks the spline gait's way (its joints near the reference's)."""
-    batch = _batch()
+def test_the_reference_action_leads_the_reference_and_walks_it() -> None:
+    """The reference action's held targets are the reference's angles mid-step led by kd/kp times its velocities
+    (the spline walk's velocity feed-forward through the PID's P term): open loop, the robot walks the reference's
+    way, its joints near the reference's (up to the spline walk's speed: faster, the led targets leave the joints'
+    range and the policy has to learn more)."""
+    batch = _batch(top=V0)
     batch.seed(0)
     batch.reset()
+    gains = batch.template.servos.gains
     worst = 0.0
     for _ in range(150):
         a = batch.reference_action()
-        target = np.clip(batch.q_home + a * batch.bound, batch.q_lower, batch.q_upper)
-        ref = batch.Q[batch.level, np.minimum(batch.rk + batch.frame_skip, batch.Q.shape[1] - 1)]
-        np.testing.assert_allclose(target, ref, atol=1e-12)
+        k = batch.rk + batch.frame_skip // 2
+        led = batch.Q[batch.level, k] + gains.kd / gains.kp * batch.QD[batch.level, k]
+        inside = np.abs((led - batch.q_home) / batch.bound) < 1.0
+        np.testing.assert_allclose((batch.q_home + a * batch.bound)[inside], led[inside], atol=1e-12)
         _, _, done, infos = batch.step(a.astype(np.float32))
         assert not done.any() and not any(i["fell"] for i in infos)
         e = batch.sim.joint_pos() - batch.Q[batch.level, batch.rk]
         worst = max(worst, float(np.abs(e).max()))
-    assert worst < 0.1  # rad: the ramps keep the joints on the reference
+    assert worst < 0.07  # rad
 
 
 def test_the_warm_start_fits_the_actor_to_the_reference_and_the_critic_to_the_returns() -> None:
@@ -109,7 +104,8 @@ def test_the_warm_start_fits_the_actor_to_the_reference_and_the_critic_to_the_re
     assert report["actor_mse_after"] < 0.2 * report["actor_mse_before"]
     assert report["critic_mse_after"] < 0.2 * report["critic_mse_before"]
     mean, _ = model.predict(demos.obs, deterministic=True)  # the policy acts with the fitted actor
-    assert np.mean((mean - demos.actions) ** 2) == pytest.approx(report["actor_mse_after"], rel=1e-3)
+    # (predict clips to the action box, which can only bring a mean nearer its label)
+    assert np.mean((mean - demos.actions) ** 2) == pytest.approx(report["actor_mse_after"], rel=0.05)
 
 
 @pytest.mark.parametrize(

@@ -46,9 +46,12 @@ class Episode:
 SATURATED_ACTION = 0.95
 
 
-def run_episode(env: BipedWalkEnv, policy: Any, seed: int, film: bool = False, fps: int = DEFAULT_FPS) -> Episode:
-    """One deterministic episode of ``policy`` (anything with SB3's ``predict``) from ``env.reset(seed=seed)``."""
-    recorder = TrajectoryRecorder()
+def run_episode(
+    env: BipedWalkEnv, policy: Any, seed: int, film: bool = False, fps: int = DEFAULT_FPS, wrenches: bool = True
+) -> Episode:
+    """One deterministic episode of ``policy`` (anything with SB3's ``predict``) from ``env.reset(seed=seed)``
+    (``wrenches``: record the feet's contact wrenches, which a ROS bag of the episode needs)."""
+    recorder = TrajectoryRecorder(foot_wrenches=wrenches)
     video = QposRecorder(fps)
     zero_qd = np.zeros(N_JOINTS)
 
@@ -217,7 +220,8 @@ def evaluate(
         if not (isinstance(env, BipedCommandWalkEnv) and env.task.action.mode == "residual"):
             raise ConfigError(f"{model_path}: --spline-only needs a residual policy (this one is pure)")
         actor = ZeroResidual(env.n_actions)
-    eps = [run_episode(env, actor, seed + i, film=film_first and i == 0) for i in range(episodes)]
+    # the first episode is the one filmed and written to a bag: only it records the feet's wrenches
+    eps = [run_episode(env, actor, seed + i, film=film_first and i == 0, wrenches=i == 0) for i in range(episodes)]
     summary = {"model": str(model_path), "env": _describe(env_kwargs), **summarize(eps, env.control_dt)}
     if spline_only:
         summary["controller"] = "spline + PID alone (zero residual)"

@@ -95,8 +95,11 @@ def normal_force_wrench(foot_force: ArrayLike) -> NDArray[np.float64]:
 class TrajectoryRecorder:
     """Appends one sample per call to :meth:`record`; :meth:`finish` stacks them into a :class:`Trajectory`."""
 
-    def __init__(self) -> None:
+    def __init__(self, foot_wrenches: bool = True) -> None:
+        """``foot_wrenches``: record the feet's contact wrenches too (what a ROS bag needs; a quarter of the
+        recording's cost); without, the trajectory's ``foot_wrench`` is the normal-force fallback."""
         self._rows: dict[str, list[NDArray[Any]]] = {f.name: [] for f in fields(Trajectory)}
+        self._wrenches = foot_wrenches
 
     def __len__(self) -> int:
         return len(self._rows["t"])
@@ -117,7 +120,8 @@ class TrajectoryRecorder:
         r["foot_force"].append(forces)
         r["contact"].append(forces > CONTACT_THRESHOLD_N)
         r["sole_pos"].append(sim.sole_positions())
-        r["foot_wrench"].append(sim.foot_wrenches())
+        if self._wrenches:
+            r["foot_wrench"].append(sim.foot_wrenches())
         imu = sim.imu()
         r["imu_quat"].append(imu["quat"])
         r["imu_gyro"].append(imu["gyro"])
@@ -126,4 +130,4 @@ class TrajectoryRecorder:
     def finish(self) -> Trajectory:
         if not self:
             raise ValueError("no samples recorded")
-        return Trajectory(**{k: np.stack(v) for k, v in self._rows.items()})
+        return Trajectory(**{k: np.stack(v) for k, v in self._rows.items() if v or k != "foot_wrench"})
