@@ -1,19 +1,21 @@
 """The imitation warm start of a pure walking policy (``warm_start`` of a training config).
 
 A pure policy's action is the servos' joint targets, with nothing planned under it; the reference gait is what its
-reward imitates (``reward.imitation``). From random weights PPO must find the whole gait through exploration noise,
-and on these heavily damped servos noise of more than about 0.01 rad on the targets alone knocks the robot over.
-So, before PPO, the run learns the reference by regression, as motion-imitation work starts from its clip:
+reward imitates (``reward.imitation``). From random weights PPO has to find the whole gait through its exploration
+noise, and it did not (docs/pure.md). So, before PPO, the run learns the reference by regression, as
+motion-imitation work starts from its clip:
 
-1. :func:`collect`: the batched envs (the run's own, with its randomization and pushes) replay the reference gait
-   for ``steps`` env steps, each replayed action with Gaussian noise (DART: the states a noisy policy visits,
+1. :func:`collect`: the batched envs (the run's own, with its randomization and pushes) replay the reference for
+   ``steps`` env steps (:meth:`~biped.envs.walk_batch.BatchedCommandWalk.reference_action`: the targets that make
+   the servos follow it), each replayed action with Gaussian noise (DART: the states a noisy policy visits,
    labelled with what the reference does there). Every observation is kept with the replayed action and with the
    discounted return that followed it.
 2. :func:`fit`: the actor's mean is fitted to the replayed actions and the critic to the returns (Adam, minibatch
    MSE), so that PPO starts from a walking policy and a critic that already values it.
 
-PPO then trains feedback on top: what to do when the state is not the reference's (pushes, other masses, friction).
-The run's env steps are the warm start's plus PPO's; both are fixed by the config, so a seed gives one policy.
+PPO then trains feedback on top: what to do when the state is not the reference's (pushes, other masses, friction,
+the fast gait that the replayed targets do not reach). The run's env steps are the warm start's plus PPO's; both
+are fixed by the config, so a seed gives one policy.
 """
 
 from __future__ import annotations
