@@ -94,7 +94,7 @@ def test_the_warm_start_fits_the_actor_to_the_reference_and_the_critic_to_the_re
     batch.seed(0)
     cfg = WarmStartConfig(steps=2_000, noise=0.01, epochs=30, learning_rate=3e-3, batch_size=256)
     demos = collect(batch, cfg, gamma=0.99, seed=0)
-    assert demos.obs.shape == (2_000, batch.observation_space.shape[0])
+    assert demos.obs.shape == (2_000, batch.last_obs.shape[1])
     assert np.all(np.abs(demos.actions) <= 1.0) and demos.value_mask.any()
     train = TrainConfig.model_validate(
         {"algo": "ppo", "backend": "sbx", "n_envs": 4, "vec_env": "batch", "hyper": {"net_arch": [32, 32]}}
