@@ -51,6 +51,7 @@ def train(config: Path, seed: int, out: Path) -> float | None:
 
 
 def evaluate_run(out: Path, episodes: int, push_episodes: int) -> dict[str, Any]:
+    from biped.rl.compare import env_kwargs_task
     from biped.rl.evaluate import EVAL_SEED, evaluate
     from biped.rl.train import best_model_in
 
@@ -59,7 +60,7 @@ def evaluate_run(out: Path, episodes: int, push_episodes: int) -> dict[str, Any]
     res: dict[str, Any] = {"model": str(model)}
     # the spline walk under the same conditions: the model's own zero residual, or, for a pure policy (no spline
     # under it), the shipped hybrid policy's
-    spline_model = model if _task(model)["action"]["mode"] == "residual" else MODELS_DIR / "walk.zip"
+    spline_model = model if env_kwargs_task(model).action.mode == "residual" else MODELS_DIR / "walk.zip"
     for name, speed, push, n, spline in (
         ("speed_0.23", v0, None, episodes, False),
         ("speed_0.5", 0.5, None, episodes, False),
@@ -90,14 +91,6 @@ def evaluate_run(out: Path, episodes: int, push_episodes: int) -> dict[str, Any]
         }
         print(f"{out.name} {name}: {res[name]}", flush=True)
     return res
-
-
-def _task(model: Path) -> dict[str, Any]:
-    """The walking-task block a model zip was trained with."""
-    from biped.rl.algos import read_model_meta
-
-    task = read_model_meta(model)[1]["task"]
-    return task if isinstance(task, dict) else task.model_dump()
 
 
 def main() -> None:

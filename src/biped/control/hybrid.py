@@ -84,6 +84,11 @@ class HybridController:
         return (self.rk + self.rf) * self.gait.dt
 
     @property
+    def reference_angles(self) -> NDArray[np.float64]:
+        """The reference gait's joint angles at its clock now (the last sample once it has ended), rad."""
+        return self.gait.q[min(self.rk, len(self.gait.q) - 1)]
+
+    @property
     def standing_reference(self) -> NDArray[np.float64]:
         """The servo reference of a zero action at the gait's start: the pose to hold when the inputs go stale."""
         if self.action.mode == "pure":
@@ -151,6 +156,6 @@ class HybridController:
                 phi = 2.0 * math.pi * self.gait.phase(self.reference_time)
                 v = np.array([math.sin(phi), math.cos(phi)])
             else:  # gait_ref
-                v = self.gait.q[min(self.rk, len(self.gait.q) - 1)]
+                v = self.reference_angles
             parts.append(v * OBS_SCALE.get(name, 1.0))
         return np.concatenate(parts).astype(np.float32)

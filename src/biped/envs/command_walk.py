@@ -392,8 +392,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
 
     def _pose_error(self) -> float:
         """Σ(q − q_ref)² of the joints against the reference gait at the reference clock now, rad²."""
-        c = self.controller
-        e = self.sim.joint_pos() - c.gait.q[min(c.rk, len(c.gait.q) - 1)]
+        e = self.sim.joint_pos() - self.controller.reference_angles
         return float(np.dot(e, e))
 
     def _track_window(self, t: float, x: float) -> None:

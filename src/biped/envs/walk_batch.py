@@ -183,6 +183,12 @@ class BatchedCommandWalk(VecEnv):
         a: NDArray[np.float64] = np.clip((q - self.q_home) / self.bound, -1.0, 1.0)
         return a
 
+    def _reference_angles(self, rows: NDArray[np.int64] | None = None) -> NDArray[np.float64]:
+        """:attr:`HybridController.reference_angles` of the envs ``rows`` (None: all)."""
+        rows = np.arange(self.num_envs) if rows is None else rows
+        angles: NDArray[np.float64] = self.Q[self.level[rows], np.minimum(self.rk[rows], self.Q.shape[1] - 1)]
+        return angles
+
     def _pure(self, a: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.minimum(np.maximum(self.q_home + a * self.bound, self.q_lower), self.q_upper)
 
@@ -257,7 +263,7 @@ class BatchedCommandWalk(VecEnv):
                 phi = 2.0 * np.pi * (((t - self.start[level]) / self.period[level]) % 1.0)
                 v = np.stack([np.sin(phi), np.cos(phi)], axis=1)
             else:  # gait_ref
-                v = self.Q[level, np.minimum(rk, self.Q.shape[1] - 1)]
+                v = self._reference_angles(rows)
             parts.append(v * OBS_SCALE.get(name, 1.0))
         return np.concatenate(parts, axis=1).astype(np.float32)
 
@@ -278,7 +284,7 @@ class BatchedCommandWalk(VecEnv):
         n = len(v)
         power = np.abs(self.sim.joint_torque() * self.sim.joint_vel()).sum(axis=1) if w.power > 0 else np.zeros(n)
         if w.imitation > 0:
-            e = self.sim.joint_pos() - self.Q[self.level, np.minimum(self.rk, self.Q.shape[1] - 1)]
+            e = self.sim.joint_pos() - self._reference_angles()
             imitation = w.imitation * np.exp(-(e * e).sum(axis=1) / w.imitation_sigma**2)
         else:
             imitation = np.zeros(n)
