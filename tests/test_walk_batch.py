@@ -6,6 +6,7 @@ line."""
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,7 @@ from biped.envs.walk_config import WalkTaskConfig
 from biped.errors import ConfigError
 from biped.rl.config import load_train_config
 from conftest import mj
+from test_cli_rl import assert_one_line_error, run_cli
 
 SHORT = 4.5  # s: the shortest planned walk, so that the episodes end (truncated) inside the test
 
@@ -158,3 +160,58 @@ def test_push_recovery_trials_start_again_from_the_state_before_the_push() -> No
                 assert time_a == time_b and t0a == t0b and fa != fb
                 np.testing.assert_array_equal(qa, qb)
                 np.testing.assert_array_equal(oa, ob)
+
+
+class _Zero:
+    """A policy that holds the zero action (the spline walk under a residual)."""
+
+    def __init__(self, n_act: int) -> None:
+        self.n_act = n_act
+
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True) -> Any:
+        return np.zeros((len(obs), self.n_act), dtype=np.float32), None
+
+
+def test_a_batched_run_validates_on_one_batch_of_the_single_envs_episodes() -> None:
+    """``eval_episodes`` validation episodes are one batch, episode ``i`` the single env's seeded ``eval_seed + i``;
+    every validation replays them (the batch seeded again after its auto-resets)."""
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from biped.rl.train import validation_env
+
+    cfg = load_train_config("configs/walk.yaml")
+    env_cfg = cfg.env.model_copy(update={"episode_duration": SHORT})
+    cfg = cfg.model_copy(update={"eval_episodes": 3, "eval_seed": 77, "env": env_cfg})
+    env = validation_env(cfg)
+    assert isinstance(env, BatchedCommandWalk) and env.num_envs == 3
+    policy = _Zero(env.n_act)
+    runs: list[list[float]] = []
+    for _ in range(2):
+        env.seed(cfg.eval_seed)
+        returns, _ = evaluate_policy(policy, env, n_eval_episodes=3, return_episode_rewards=True)
+        assert isinstance(returns, list)
+        runs.append(returns)
+    single = BipedCommandWalkEnv(**cfg.env.env_kwargs())
+    expected = []
+    for i in range(3):
+        single.reset(seed=cfg.eval_seed + i)
+        total, done = 0.0, False
+        while not done:
+            _, reward, terminated, truncated, _ = single.step(np.zeros(env.n_act, dtype=np.float32))
+            total += float(reward)
+            done = terminated or truncated
+        expected.append(total)
+    for returns in runs:  # in the order the episodes ended
+        np.testing.assert_allclose(sorted(returns), sorted(expected), rtol=1e-5)
+    assert len(set(np.round(expected, 6))) == 3  # three different episodes
+
+
+def test_more_validation_episodes_than_a_batch_holds_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "run"
+    code, _, err = run_cli(
+        ["train", "--config", "configs/walk.yaml", "--set", "eval_episodes=65", "--out", str(out)], capsys
+    )
+    assert_one_line_error(code, err, "eval_episodes = 65: a batched run validates on one batch, 1 to 64")
+    assert not out.exists()

@@ -40,6 +40,6 @@ warm_start: {steps: 200000, noise: 0.05, epochs: 10, learning_rate: 0.001, batch
 checkpoint_freq: 100000
 keep_buffers: 1
 eval_freq: 50000
-eval_episodes: 5
+eval_episodes: 16               # validation episodes, one batch (env i from eval_seed + i)
 eval_seed: 1000000
 torch_threads: 1

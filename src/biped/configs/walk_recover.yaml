@@ -43,6 +43,6 @@ hyper:
 checkpoint_freq: 100000
 keep_buffers: 1
 eval_freq: 50000
-eval_episodes: 5
+eval_episodes: 16               # validation episodes, one batch (env i from eval_seed + i)
 eval_seed: 1000000
 torch_threads: 1

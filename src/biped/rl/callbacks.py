@@ -219,7 +219,9 @@ class FixedSeedEvalCallback(EvalCallback):
             self.eval_env.seed(self.eval_seed)
             self._fell: list[float] = []
         n = len(self.evaluations_timesteps)
-        keep_going = super()._on_step()
+        with warnings.catch_warnings():  # a batch's returns are the env's own sums: no Monitor to read them from
+            warnings.filterwarnings("ignore", "Evaluation environment is not wrapped with a ``Monitor``")
+            keep_going = super()._on_step()
         if len(self.evaluations_timesteps) > n and self.npz_path is not None:
             self.evaluations_wall.append(self._wall0 + time.time() - self._t0)
             self.evaluations_fell.append(self._fell)

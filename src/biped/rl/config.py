@@ -233,6 +233,14 @@ class TrainConfig(StrictModel):
     warm_start: WarmStartConfig | None = None  # PPO on the batched pure walking task: imitate its reference first
 
     @model_validator(mode="after")
+    def _validation_batch_fits(self) -> TrainConfig:
+        if self.vec_env == "batch" and self.eval_episodes > MAX_ENVS:
+            raise ValueError(
+                f"eval_episodes = {self.eval_episodes}: a batched run validates on one batch, 1 to {MAX_ENVS} episodes"
+            )
+        return self
+
+    @model_validator(mode="after")
     def _warm_start_needs(self) -> TrainConfig:
         if self.warm_start is None:
             return self

@@ -32,7 +32,7 @@ from typing import Any
 
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
-from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from biped.errors import BipedError
 from biped.gait.params import load_gait
@@ -156,15 +156,23 @@ def _term_keys(cfg: TrainConfig) -> tuple[str, ...]:
     return WALK_TERM_KEYS
 
 
+def validation_env(cfg: TrainConfig) -> VecEnv:
+    """The env of the run's fixed validation episodes (``eval_episodes`` of them, the first seeded ``eval_seed``).
+    A batched run's are one batch of ``eval_episodes`` envs, stepped together (env ``i`` lives the episode that the
+    single env seeded ``eval_seed + i`` lives); any other run's are one env, its episodes one after the other."""
+    if cfg.vec_env == "batch":
+        return make_vec_env(cfg.env.env_kwargs(), cfg.eval_episodes, kind="batch")
+    return DummyVecEnv([lambda: make_env(cfg.env.env_kwargs())])
+
+
 def _callbacks(
     cfg: TrainConfig, out: Path, log: _RunLog, stop: Any, progress: bool, extra: list[BaseCallback]
 ) -> list[BaseCallback]:
-    eval_env = DummyVecEnv([lambda: make_env(cfg.env.env_kwargs())])
     cbs: list[BaseCallback] = [
         EpisodeStatsCallback(out / "episodes.csv", term_keys=_term_keys(cfg)),
         CheckpointCallback(out / "checkpoints", cfg.checkpoint_freq, cfg.keep_buffers, log.update),
         FixedSeedEvalCallback(
-            eval_env,
+            validation_env(cfg),
             eval_seed=cfg.eval_seed,
             n_eval_episodes=cfg.eval_episodes,
             eval_freq=-(-cfg.eval_freq // cfg.n_envs),  # SB3 counts callback calls: one per vector step
