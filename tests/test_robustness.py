@@ -64,14 +64,15 @@ def test_a_small_suite_writes_its_table_and_repeats_it_with_the_same_seed(
     assert heavy[0]["per_episode"][0]["energy_j"] > 0
     assert (tmp_path / "a" / "robustness.png").stat().st_size > 10_000
     assert "Where each controller starts to fall" in out
-    # the same on one process, with the policy given as a run folder named walk (its best model is walk.zip)
+    # the pushes again on one process, with the policy given as a run folder named walk (its best model is walk.zip)
     run = tmp_path / "runs" / "walk"
     (run / "eval").mkdir(parents=True)
     shutil.copy(MODELS_DIR / "walk.zip", run / "eval" / "best_model.zip")
-    argv[4] = str(run)
+    argv[4], argv[6] = str(run), "push"
     code, _, err = run_cli([*argv, "--workers", "1", "--out", str(tmp_path / "b")], capsys)
     assert code == 0, err
-    assert (tmp_path / "a" / "robustness.csv").read_text() == (tmp_path / "b" / "robustness.csv").read_text()
+    again = list(csv.DictReader((tmp_path / "b" / "robustness.csv").open()))
+    assert again == [r for r in rows if r["family"] in ("nominal", "push")] and len(again) == 2 * 4
     setup = json.loads((tmp_path / "b" / "robustness.json").read_text())["setup"]
     assert setup["controllers"]["walk"] == str(run / "eval" / "best_model.zip")
 

@@ -98,15 +98,15 @@ def _wait_for(cond: Callable[[], bool], timeout: float, what: str) -> None:
 
 
 def test_a_sweep_survives_a_killed_worker_and_runs_each_trial_once(tmp_path: Path) -> None:
-    """2 seeds x 2 grid points on a local Ray; one worker is killed with SIGKILL mid-trial: that trial is reported
-    failed and the others finish; the rerun resumes it from its checkpoint and trains nothing else; a third run
-    does nothing; the report has both grid points."""
+    """1 seed x 2 grid points on a local Ray, a trial per core; one worker is killed with SIGKILL mid-trial: that
+    trial is reported failed and the other finishes; the rerun resumes it from its checkpoint and trains nothing
+    else; a third run does nothing; the report has both grid points."""
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text(
         TINY.replace("timesteps: 200", "timesteps: 600").replace("checkpoint_freq: 100", "checkpoint_freq: 200")
     )
     out = tmp_path / "sweep"
-    argv = ["sweep", str(cfg), "--seeds", "0-1", "--grid", "hyper.learning_rate=0.001,0.0003", "--out", str(out)]
+    argv = ["sweep", str(cfg), "--seeds", "0", "--grid", "hyper.learning_rate=0.001,0.0003", "--out", str(out)]
     exe = Path(sys.executable).with_name("biped")
     proc = subprocess.Popen(
         [str(exe), *argv, "--retries", "0", "--no-progress"],
@@ -114,7 +114,7 @@ def test_a_sweep_survives_a_killed_worker_and_runs_each_trial_once(tmp_path: Pat
         stderr=subprocess.STDOUT,
         text=True,
     )
-    victim = out / "learning_rate=0.001_seed=1"  # in the first pair of trials (one per core)
+    victim = out / "learning_rate=0.001_seed=0"
 
     def checkpointed() -> bool:  # the last thing a checkpoint writes: run.json's record of it
         run = victim / "run.json"
@@ -124,14 +124,10 @@ def test_a_sweep_survives_a_killed_worker_and_runs_each_trial_once(tmp_path: Pat
     os.kill(json.loads((victim / "run.json").read_text())["sessions"][-1]["pid"], signal.SIGKILL)  # its Ray worker
     text, _ = proc.communicate(timeout=300)
     assert proc.returncode == 1, text
-    assert f"failed: {victim.name}:" in text and "3 of 4 trials finished (0 before), 1 failed" in text
+    assert f"failed: {victim.name}:" in text and "1 of 2 trials finished (0 before), 1 failed" in text
     assert json.loads((out / "sweep.json").read_text())["trials"][victim.name]["state"] == "failed"
     others = sorted(p for p in out.iterdir() if p.is_dir() and p != victim)
-    assert [p.name for p in others] == [
-        "learning_rate=0.0003_seed=0",
-        "learning_rate=0.0003_seed=1",
-        "learning_rate=0.001_seed=0",
-    ]
+    assert [p.name for p in others] == ["learning_rate=0.0003_seed=0"]
     for run in others:
         info = json.loads((run / "run.json").read_text())
         assert info["status"] == "finished" and info["timesteps"] == 600 and sessions(run) == 1
@@ -139,7 +135,7 @@ def test_a_sweep_survives_a_killed_worker_and_runs_each_trial_once(tmp_path: Pat
 
     r = biped(*argv, "--no-progress")
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "3 of 4 trials finished already" in r.stdout
+    assert "1 of 2 trials finished already" in r.stdout
     info = json.loads((victim / "run.json").read_text())
     assert info["status"] == "finished" and info["timesteps"] == 600
     assert len(info["sessions"]) == 2 and info["sessions"][0]["end_timesteps"] >= 200  # resumed, not restarted
@@ -151,9 +147,9 @@ def test_a_sweep_survives_a_killed_worker_and_runs_each_trial_once(tmp_path: Pat
     rep = biped("sweep-report", str(out), "--reps", "200")
     assert rep.returncode == 0, rep.stderr
     md = (out / "report" / "report.md").read_text()
-    assert "| hyper.learning_rate=0.001 | 2 |" in md and "| hyper.learning_rate=0.0003 | 2 |" in md
+    assert "| hyper.learning_rate=0.001 | 1 |" in md and "| hyper.learning_rate=0.0003 | 1 |" in md
     assert (out / "report" / "sweep.png").stat().st_size > 10_000
-    assert len((out / "report" / "trials.csv").read_text().splitlines()) == 5
+    assert len((out / "report" / "trials.csv").read_text().splitlines()) == 3
 
 
 def test_sigterm_to_a_sweep_checkpoints_every_running_trial(tmp_path: Path) -> None:

@@ -372,9 +372,11 @@ def test_walk_env_id_comes_from_the_task_block() -> None:
 
 
 # ---------------------------------------------------------------------------------------------- training and CLI
-def walk_config(tmp_path: Path, **task: Any) -> Path:
-    """A tiny PPO run of the walking task: 4-s episodes, two command levels."""
-    data = yaml.safe_load((Path(__file__).parents[1] / "configs" / "walk.yaml").read_text())
+def walk_config(tmp_path: Path, config: str = "walk", **task: Any) -> Path:
+    """A tiny PPO run of the walking task (``configs/CONFIG.yaml``): 4-s episodes, two command levels."""
+    data = yaml.safe_load((Path(__file__).parents[1] / "configs" / f"{config}.yaml").read_text())
+    if data.get("warm_start"):
+        data["warm_start"].update({"steps": 1000, "batch_size": 64, "epochs": 2})
     data.update({"n_envs": 2, "timesteps": 128, "checkpoint_freq": 64, "eval_freq": 64, "eval_episodes": 1})
     data["env"]["episode_duration"] = SHORT
     data["env"]["task"]["command"] = FEW_LEVELS
@@ -387,22 +389,28 @@ def walk_config(tmp_path: Path, **task: Any) -> Path:
     return path
 
 
-def test_the_same_command_and_seed_train_the_same_weights(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """The shipped config's batched envs and SBX's PPO: two runs of one command give equal weights."""
+@pytest.mark.parametrize("name", ["walk", "walk_pure"])
+def test_the_same_command_and_seed_train_the_same_weights(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str
+) -> None:
+    """A shipped config's batched envs and SBX's PPO (and the pure task's imitation warm start before it): two runs
+    of one command give equal weights."""
     import jax
 
     from biped.rl.algos import load_policy
 
-    config = walk_config(tmp_path)
+    config = walk_config(tmp_path, name)
     assert yaml.safe_load(config.read_text())["vec_env"] == "batch"
     params = []
-    for name in ("a", "b"):
+    for run in ("a", "b"):
         code, _, err = run_cli(
-            ["train", "--config", str(config), "--out", str(tmp_path / name), "--no-progress"], capsys
+            ["train", "--config", str(config), "--out", str(tmp_path / run), "--no-progress"], capsys
         )
         assert code == 0, err
-        model, _ = load_policy(tmp_path / name / "final_model.zip")
-        params.append([np.asarray(x) for x in jax.tree_util.tree_leaves(cast(Any, model.policy).actor_state.params)])
+        policy = cast(Any, load_policy(tmp_path / run / "final_model.zip")[0].policy)
+        params.append(
+            [np.asarray(x) for x in jax.tree_util.tree_leaves((policy.actor_state.params, policy.vf_state.params))]
+        )
     for a, b in zip(*params, strict=True):
         np.testing.assert_array_equal(a, b)
 
@@ -550,4 +558,6 @@ def test_the_incline_experiment_is_the_walking_task_plus_payload_and_incline() -
     assert (r0.pop("payload"), r0.pop("incline")) == (zero, zero)
     assert (r1.pop("payload"), r1.pop("incline")) == ({"low": 0.0, "high": 1.0}, {"low": -6.0, "high": 6.0})
     assert (walk.pop("vec_env"), incline.pop("vec_env")) == ("batch", "dummy")  # the batch has neither
+    # and so validates one env after the other, on fewer episodes than a batch does at once
+    assert (walk.pop("eval_episodes"), incline.pop("eval_episodes")) == (16, 5)
     assert incline == walk  # nothing else differs
