@@ -2,7 +2,7 @@
 then each run's best model evaluated against the targets of docs/RESULTS.md ("The learned controller walks").
 
     .venv/bin/python benchmarks/bench_walk.py [--seeds 0 1 2] [--config configs/walk.yaml] [--runs runs]
-        [--episodes 50] [--push-episodes 200] [--out docs/data/walk_training.json]
+        [--episodes 50] [--push-episodes 200] [--jobs 1] [--out docs/data/walk_training.json]
 
 A seed whose run folder (``RUNS/walk_s<seed>``, or ``--prefix``) already holds a finished run is not trained again
 (delete the folder to retrain). Training runs alone, one seed after the other, in a child process: the wall time is
@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import platform
 import subprocess
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -50,9 +52,39 @@ def train(config: Path, seed: int, out: Path) -> float | None:
     return time.time() - t0
 
 
-def evaluate_run(out: Path, episodes: int, push_episodes: int) -> dict[str, Any]:
-    from biped.rl.compare import env_kwargs_task
+def evaluate_set(
+    model: Path, speed: float, push: float | None, episodes: int, spline: bool
+) -> tuple[dict[str, Any], float]:
+    """One evaluation set of :func:`evaluate_run` (its own process with ``--jobs``): the row and its wall time, s."""
     from biped.rl.evaluate import EVAL_SEED, evaluate
+
+    t0 = time.time()
+    summary, _, _ = evaluate(
+        model,
+        episodes=episodes,
+        seed=PUSH_SEED if push is not None else EVAL_SEED,
+        film_first=False,
+        speed=speed,
+        push=push,
+        spline_only=spline,
+    )
+    g = summary["gait"]
+    stride = g.get("stride_length_m") or {}
+    row = {
+        "episodes": episodes,
+        "command_mps": speed,
+        "fall_rate": summary["fall_rate"],
+        "walking_speed_mps": g.get("walking_speed_mps"),
+        "stride_mean_m": stride.get("mean"),
+        "stride_std_m": stride.get("std"),
+        "cost_of_transport": g.get("cost_of_transport"),
+    }
+    return row, time.time() - t0
+
+
+def evaluate_run(out: Path, episodes: int, push_episodes: int, jobs: int = 1) -> dict[str, Any]:
+    """The run's best model on the five sets, ``jobs`` of them at a time (each in its own process)."""
+    from biped.rl.compare import env_kwargs_task
     from biped.rl.train import best_model_in
 
     model = best_model_in(out)
@@ -61,35 +93,18 @@ def evaluate_run(out: Path, episodes: int, push_episodes: int) -> dict[str, Any]
     # the spline walk under the same conditions: the model's own zero residual, or, for a pure policy (no spline
     # under it), the shipped hybrid policy's
     spline_model = model if env_kwargs_task(model).action.mode == "residual" else MODELS_DIR / "walk.zip"
-    for name, speed, push, n, spline in (
-        ("speed_0.23", v0, None, episodes, False),
-        ("speed_0.5", 0.5, None, episodes, False),
-        ("speed_0", 0.0, None, episodes, False),
-        ("push_2", v0, PUSH_NS, push_episodes, False),
-        ("spline_0.23", v0, None, episodes, True),
-    ):
-        seed = PUSH_SEED if push is not None else EVAL_SEED
-        summary, _, _ = evaluate(
-            spline_model if spline else model,
-            episodes=n,
-            seed=seed,
-            film_first=False,
-            speed=speed,
-            push=push,
-            spline_only=spline,
-        )
-        g = summary["gait"]
-        stride = g.get("stride_length_m") or {}
-        res[name] = {
-            "episodes": n,
-            "command_mps": speed,
-            "fall_rate": summary["fall_rate"],
-            "walking_speed_mps": g.get("walking_speed_mps"),
-            "stride_mean_m": stride.get("mean"),
-            "stride_std_m": stride.get("std"),
-            "cost_of_transport": g.get("cost_of_transport"),
-        }
-        print(f"{out.name} {name}: {res[name]}", flush=True)
+    sets = {  # the biggest first, so that two jobs share the work evenly
+        "push_2": (model, v0, PUSH_NS, push_episodes, False),
+        "speed_0.23": (model, v0, None, episodes, False),
+        "speed_0.5": (model, 0.5, None, episodes, False),
+        "speed_0": (model, 0.0, None, episodes, False),
+        "spline_0.23": (spline_model, v0, None, episodes, True),
+    }
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {name: pool.submit(evaluate_set, *args) for name, args in sets.items()}
+        for name in ("speed_0.23", "speed_0.5", "speed_0", "push_2", "spline_0.23"):
+            res[name], wall = futures[name].result()
+            print(f"{out.name} {name} ({wall:.0f} s): {res[name]}", flush=True)
     return res
 
 
@@ -101,8 +116,12 @@ def main() -> None:
     parser.add_argument("--prefix", default="walk_s")
     parser.add_argument("--episodes", type=int, default=50)
     parser.add_argument("--push-episodes", type=int, default=200)
+    parser.add_argument("--jobs", type=int, default=1, help="evaluation sets run at once, each in its own process")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "walk_training.json")
     args = parser.parse_args()
+    if not 1 <= args.jobs <= 5:
+        print(f"bench_walk.py: error: --jobs = {args.jobs}: 1 to 5 (the evaluation sets)", file=sys.stderr)
+        sys.exit(2)
     rows = []
     for seed in args.seeds:
         out = args.runs / f"{args.prefix}{seed}"
@@ -115,7 +134,7 @@ def main() -> None:
             "command_wall_s": command_s,
             "timesteps": run.get("timesteps"),
         }
-        row.update(evaluate_run(out, args.episodes, args.push_episodes))
+        row.update(evaluate_run(out, args.episodes, args.push_episodes, args.jobs))
         rows.append(row)
         write_json(args.out, {"machine": _machine(), "config": str(args.config), "runs": rows})
     print(
