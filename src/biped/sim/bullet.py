@@ -37,7 +37,6 @@ Where the engines differ by construction (docs/sim2sim.md measures what it does 
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import math
 import os
@@ -213,8 +212,12 @@ class BulletSimulator:
             self.client = -1
 
     def __del__(self) -> None:
-        with contextlib.suppress(Exception):  # interpreter shutdown: pybullet may be gone already
+        # at interpreter shutdown pybullet, and module globals such as contextlib, may be gone already: no names
+        # from outside the method here
+        try:  # noqa: SIM105
             self.close()
+        except Exception:
+            pass
 
     # ------------------------------------------------------------------ time
     @property
