@@ -484,7 +484,7 @@ def test_viewer_window_shows_the_robot_and_a_key_changes_the_command(xvfb: str, 
     )
     try:
         lines = Lines(proc)
-        lines.wait_for("viewer open (test)", timeout=25)
+        lines.wait_for("viewer open (test)", timeout=60)  # the imports and the model, on a loaded machine
         opened = time.monotonic()
         time.sleep(3.5)  # the robot walks off from its start: the camera must follow it
         image = _screenshot(xvfb, tmp_path)
