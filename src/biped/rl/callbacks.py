@@ -214,6 +214,9 @@ class FixedSeedEvalCallback(EvalCallback):
     def _on_training_start(self) -> None:
         self._t0 = time.time()
 
+    def _on_training_end(self) -> None:
+        self.eval_env.close()  # the validation env is this callback's own: made for the run, closed with it
+
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
             self.eval_env.seed(self.eval_seed)
