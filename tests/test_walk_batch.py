@@ -162,21 +162,12 @@ def test_push_recovery_trials_start_again_from_the_state_before_the_push() -> No
                 np.testing.assert_array_equal(oa, ob)
 
 
-class _Zero:
-    """A policy that holds the zero action (the spline walk under a residual)."""
-
-    def __init__(self, n_act: int) -> None:
-        self.n_act = n_act
-
-    def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True) -> Any:
-        return np.zeros((len(obs), self.n_act), dtype=np.float32), None
-
-
 def test_a_batched_run_validates_on_one_batch_of_the_single_envs_episodes() -> None:
     """``eval_episodes`` validation episodes are one batch, episode ``i`` the single env's seeded ``eval_seed + i``;
     every validation replays them (the batch seeded again after its auto-resets)."""
     from stable_baselines3.common.evaluation import evaluate_policy
 
+    from biped.rl.evaluate import ZeroResidual
     from biped.rl.train import validation_env
 
     cfg = load_train_config("configs/walk.yaml")
@@ -184,11 +175,12 @@ def test_a_batched_run_validates_on_one_batch_of_the_single_envs_episodes() -> N
     cfg = cfg.model_copy(update={"eval_episodes": 3, "eval_seed": 77, "env": env_cfg})
     env = validation_env(cfg)
     assert isinstance(env, BatchedCommandWalk) and env.num_envs == 3
-    policy = _Zero(env.n_act)
+    policy = ZeroResidual(env.n_act)  # the spline walk under the residual
     runs: list[list[float]] = []
     for _ in range(2):
         env.seed(cfg.eval_seed)
-        returns, _ = evaluate_policy(policy, env, n_eval_episodes=3, return_episode_rewards=True)
+        # SB3's protocol lists state before deterministic; evaluate_policy passes them all by keyword
+        returns, _ = evaluate_policy(policy, env, n_eval_episodes=3, return_episode_rewards=True)  # type: ignore[arg-type]
         assert isinstance(returns, list)
         runs.append(returns)
     single = BipedCommandWalkEnv(**cfg.env.env_kwargs())

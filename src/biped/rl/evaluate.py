@@ -240,13 +240,16 @@ def load_actor(path: str | Path) -> tuple[Any, dict[str, Any]]:
 
 
 class ZeroResidual:
-    """A "policy" that always outputs 0: in the walking task's residual mode, the spline + PID walk alone."""
+    """A "policy" that always outputs 0: in the walking task's residual mode, the spline + PID walk alone. Its
+    ``predict`` is SB3's: one action for one observation, one per row for a batch of them."""
 
     def __init__(self, n_actions: int = N_JOINTS) -> None:
         self.n = n_actions
 
-    def predict(self, obs: Any, deterministic: bool = True) -> tuple[NDArray[np.float32], None]:
-        return np.zeros(self.n, np.float32), None
+    def predict(
+        self, obs: Any, deterministic: bool = True, state: Any = None, episode_start: Any = None
+    ) -> tuple[NDArray[np.float32], None]:
+        return np.zeros((*np.shape(obs)[:-1], self.n), np.float32), None
 
 
 def _describe(env_kwargs: dict[str, Any]) -> dict[str, Any]:
