@@ -15,6 +15,7 @@ import pytest
 from biped.envs.command_walk import BipedCommandWalkEnv
 from biped.envs.walk_batch import BatchedCommandWalk
 from biped.envs.walk_config import WalkTaskConfig
+from biped.envs.walk_rewards import WALK_TERM_KEYS
 from biped.errors import ConfigError
 from biped.rl.config import load_train_config
 from conftest import mj
@@ -70,8 +71,10 @@ def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str,
             pushed += info["push_force_n"] != 0.0
             assert done_b[i] == (terminated or truncated), (step, i)
             np.testing.assert_allclose(rew_b[i], reward, rtol=1e-6, atol=1e-9)
-            for key in ("fell", "nonfinite"):
+            for key in ("fell", "nonfinite", "friction", "command_mps"):
                 assert infos[i][key] == info[key]
+            for key in (*WALK_TERM_KEYS, "speed_mps"):
+                np.testing.assert_allclose(infos[i][key], info[key], rtol=1e-6, atol=1e-9, err_msg=key)
             np.testing.assert_allclose(infos[i]["distance"], info["distance"], atol=1e-12)
             if terminated or truncated:
                 done_seen += 1

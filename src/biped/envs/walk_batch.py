@@ -84,8 +84,17 @@ class BatchedCommandWalk(VecEnv):
         self.w, self.w4 = env.task.reward, env.weights
         if self.w.power > 0:
             self.sim.derived("qfrc_actuator")  # bound before the first step: the power term reads it after each
-        self.noise = [(k, float(getattr(env.task.randomization.noise, k, 0.0))) for k in self.obs_names]
         n = n_envs
+        # The sensor noise of a step is one draw per env over every noisy block, in the observation's order: the
+        # single env's block-by-block draws from the same generator, bit for bit (``normal(0, sd)`` is
+        # ``sd * standard_normal()``).
+        noise = env.task.randomization.noise
+        noisy = [k for k in self.obs_names if k in SENSOR_BLOCKS and float(getattr(noise, k, 0.0)) > 0]
+        read = self._readings(np.arange(n))
+        widths = [read[k].shape[1] for k in noisy]
+        edges = np.cumsum([0, *widths])
+        self._noise_slices = [(k, slice(int(a), int(b))) for k, a, b in zip(noisy, edges[:-1], edges[1:], strict=True)]
+        self._noise_sd = np.repeat([float(getattr(noise, k)) for k in noisy], widths)
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
         self.level = np.zeros(n, dtype=np.int64)
         self.command = np.zeros(n)
@@ -107,6 +116,9 @@ class BatchedCommandWalk(VecEnv):
         self.recovery = env.task.recovery
         self.trial = np.ones(n, dtype=np.int64)
         self._kept: list[tuple[dict[str, NDArray[np.float64]], dict[str, Any]] | None] = [None] * n
+
+    #: What every step's info holds: the reward terms, then what the checkers and callbacks read.
+    _INFO_KEYS = (*WALK_TERM_KEYS, "fell", "nonfinite", "distance", "friction", "command_mps", "speed_mps")
 
     #: The task's rows that a push-recovery trial restores (with the physics), besides the observation.
     _TRIAL_ROWS = ("rk", "rf", "rate", "offset", "prev_action", "k", "steps", "x0", "vz_prev")
@@ -230,12 +242,10 @@ class BatchedCommandWalk(VecEnv):
         on = (self.push_t0 <= t[:, None]) & (t[:, None] < self.push_t0 + self.push_duration)
         return np.where(on, self.push_force, 0.0).sum(axis=1)
 
-    def _observation(self, ids: NDArray[np.int64] | None = None) -> NDArray[np.float32]:
-        """The actor's observation of the envs ``ids`` (None: all), with this step's sensor noise from each env's
-        generator."""
+    def _readings(self, rows: NDArray[np.int64]) -> dict[str, NDArray[np.float64]]:
+        """The sensor blocks of the envs ``rows``, as the robot reads them (no noise)."""
         sim = self.sim
-        rows = np.arange(self.num_envs) if ids is None else ids
-        read = {
+        return {
             "joint_pos": sim.joint_pos()[rows],
             "joint_vel": sim.joint_vel()[rows],
             "imu_quat": sim.sensor(names.IMU_QUAT)[rows],
@@ -243,10 +253,17 @@ class BatchedCommandWalk(VecEnv):
             "imu_accel": sim.sensor(names.IMU_ACCEL)[rows],
             "foot_touch": sim.foot_contacts()[rows].astype(float),
         }
-        for name, sd in self.noise:
-            if sd > 0 and name in SENSOR_BLOCKS:
-                shape = read[name].shape[1:]
-                read[name] = read[name] + np.stack([self.rngs[i].normal(0.0, sd, shape) for i in rows])
+
+    def _observation(self, ids: NDArray[np.int64] | None = None) -> NDArray[np.float32]:
+        """The actor's observation of the envs ``ids`` (None: all), with this step's sensor noise from each env's
+        generator."""
+        rows = np.arange(self.num_envs) if ids is None else ids
+        read = self._readings(rows)
+        if self._noise_slices:
+            width = len(self._noise_sd)
+            z = np.stack([self.rngs[i].standard_normal(width) for i in rows]) * self._noise_sd
+            for name, cols in self._noise_slices:
+                read[name] = read[name] + z[:, cols]
         level, rk = self.level[rows], self.rk[rows]
         parts = []
         for name in self.obs_names:
@@ -373,31 +390,27 @@ class BatchedCommandWalk(VecEnv):
         done = terminated | truncated
         self.ep_return += reward
         self.ep_length += 1
-        infos: list[dict[str, Any]] = []
-        distance = x_now - self.x0
-        for i in range(n):
-            info: dict[str, Any] = {k: (0.0 if blown[i] else float(terms[k][i])) for k in WALK_TERM_KEYS}
-            info.update(
-                fell=bool(fallen[i] and not blown[i]),
-                nonfinite=bool(blown[i]),
-                distance=float(distance[i]),
-                friction=float(self.friction[i]),
-                command_mps=float(self.command[i]),
-                speed_mps=float(v[i]),
-            )
-            if done[i]:
-                info["terminal_observation"] = obs[i].copy()
-                info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-                info["episode"] = {
-                    "r": float(self.ep_return[i]),
-                    "l": int(self.ep_length[i]),
-                    "t": round(time.perf_counter() - self.ep_start[i], 6),
-                }
-            infos.append(info)
+        # the infos, a dict per env built from columns (Python lists: a float() per value would cost as much as
+        # the physics of a step)
+        columns: list[list[Any]] = [np.where(blown, 0.0, terms[k]).tolist() for k in WALK_TERM_KEYS]
+        columns += [(fallen & ~blown).tolist(), blown.tolist(), (x_now - self.x0).tolist(), self.friction.tolist()]
+        columns += [self.command.tolist(), v.tolist()]
+        keys = self._INFO_KEYS
         if self.recovery is not None:
-            for i in range(n):
-                infos[i]["trial"] = int(self.trial[i])  # the trial that step belonged to
+            columns.append(self.trial.tolist())  # the trial that step belonged to
+            keys = (*keys, "trial")
+        infos: list[dict[str, Any]] = [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
         ended = np.flatnonzero(done)
+        now = time.perf_counter()
+        for i in ended:
+            info = infos[i]
+            info["terminal_observation"] = obs[i].copy()
+            info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            info["episode"] = {
+                "r": float(self.ep_return[i]),
+                "l": int(self.ep_length[i]),
+                "t": round(now - self.ep_start[i], 6),
+            }
         if self.recovery is not None and len(ended):
             trials = self.recovery.trials
             retry = [int(i) for i in ended if self._kept[i] is not None and self.trial[i] < trials]

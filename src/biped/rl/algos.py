@@ -142,6 +142,15 @@ def vec_train_freq(train_freq: int, gradient_steps: int, n_envs: int) -> tuple[i
     return vec_freq, updates
 
 
+def _ppo_policy(backend: Backend) -> Any:
+    """SB3's MLP policy, or for SBX its policy with the rollout step compiled (:mod:`biped.rl.sbx_policy`)."""
+    if backend == "sb3":
+        return "MlpPolicy"
+    from biped.rl.sbx_policy import PPOPolicy
+
+    return PPOPolicy
+
+
 def _make_ppo(cfg: TrainConfig, env: VecEnv, tensorboard_log: str | None) -> BaseAlgorithm:
     """PPO with ``hyper``'s shared values and ``hyper.ppo``'s own; ``batch_size`` is the minibatch."""
     h, p = cfg.hyper, cfg.hyper.ppo
@@ -171,7 +180,7 @@ def _make_ppo(cfg: TrainConfig, env: VecEnv, tensorboard_log: str | None) -> Bas
     }
     kwargs.update(h.extra)
     try:
-        model = algo_classes(cfg.backend)["ppo"]("MlpPolicy", env, **kwargs)
+        model = algo_classes(cfg.backend)["ppo"](_ppo_policy(cfg.backend), env, **kwargs)
     except TypeError as err:
         raise BipedError(f"hyper.extra: {err}") from None
     tag_model(model, cfg.algo, cfg.env.env_kwargs(), cfg.backend)

@@ -56,14 +56,14 @@ class EpisodeStatsCallback(BaseCallback):
         self.term_keys = term_keys
         self.columns = episode_columns(term_keys)
         self._falls: deque[float] = deque(maxlen=window)
-        self._sums: list[dict[str, float]] = []
-        self._ret: list[float] = []
-        self._len: list[int] = []
+        self._sums = np.zeros((0, len(term_keys)))  # (envs, terms): this episode's sum of every reward term
+        self._ret = np.zeros(0)
+        self._len = np.zeros(0, dtype=np.int64)
 
     def _on_training_start(self) -> None:
         n = self.training_env.num_envs
-        self._sums = [dict.fromkeys(self.term_keys, 0.0) for _ in range(n)]
-        self._ret, self._len = [0.0] * n, [0] * n
+        self._sums = np.zeros((n, len(self.term_keys)))
+        self._ret, self._len = np.zeros(n), np.zeros(n, dtype=np.int64)
         new = not self.csv_path.exists() or self.csv_path.stat().st_size == 0
         self._file = self.csv_path.open("a", newline="")
         self._writer = csv.writer(self._file)
@@ -74,19 +74,19 @@ class EpisodeStatsCallback(BaseCallback):
         infos: list[dict[str, Any]] = self.locals["infos"]
         rewards = self.locals["rewards"]
         dones = self.locals["dones"]
-        for i, info in enumerate(infos):
-            for k in self.term_keys:
-                self._sums[i][k] += float(info.get(k, 0.0))
-            self._ret[i] += float(rewards[i])
-            self._len[i] += 1
-            if dones[i]:
-                self._finish(i, info)
+        keys = self.term_keys
+        self._sums += np.array([[info.get(k, 0.0) for k in keys] for info in infos], dtype=float)
+        self._ret += np.asarray(rewards, dtype=float)
+        self._len += 1
+        for i in np.flatnonzero(dones):
+            self._finish(int(i), infos[i])
         return True
 
     def _finish(self, i: int, info: dict[str, Any]) -> None:
         fell = bool(info.get("fell", False)) or bool(info.get("nonfinite", False))
         self._falls.append(float(fell))
-        ret, length = self._ret[i], self._len[i]
+        ret, length = float(self._ret[i]), int(self._len[i])
+        sums = dict(zip(self.term_keys, self._sums[i].tolist(), strict=True))
         row = {
             "timesteps": self.num_timesteps,
             "episode_return": ret,
@@ -96,7 +96,7 @@ class EpisodeStatsCallback(BaseCallback):
             "fell": int(fell),
             "nonfinite": int(bool(info.get("nonfinite", False))),
             "friction": float(info.get("friction", float("nan"))),
-            **self._sums[i],
+            **sums,
             "env": i,
         }
         self._writer.writerow([row[c] for c in self.columns])
@@ -109,10 +109,9 @@ class EpisodeStatsCallback(BaseCallback):
         log("episode/fell", float(fell))
         log("episode/fall_rate", float(np.mean(self._falls)))
         log("episode/friction", row["friction"])
-        for k in self.term_keys:
-            log(f"reward_terms/{k.removeprefix('reward_')}", self._sums[i][k])
-        self._sums[i] = dict.fromkeys(self.term_keys, 0.0)
-        self._ret[i], self._len[i] = 0.0, 0
+        for k, total in sums.items():
+            log(f"reward_terms/{k.removeprefix('reward_')}", total)
+        self._sums[i], self._ret[i], self._len[i] = 0.0, 0.0, 0
 
     def _on_training_end(self) -> None:
         self._file.close()
@@ -218,9 +217,10 @@ class FixedSeedEvalCallback(EvalCallback):
         self.eval_env.close()  # the validation env is this callback's own: made for the run, closed with it
 
     def _on_step(self) -> bool:
-        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
-            self.eval_env.seed(self.eval_seed)
-            self._fell: list[float] = []
+        if not (self.eval_freq > 0 and self.n_calls % self.eval_freq == 0):
+            return super()._on_step()  # no validation in this step
+        self.eval_env.seed(self.eval_seed)
+        self._fell: list[float] = []
         n = len(self.evaluations_timesteps)
         with warnings.catch_warnings():  # a batch's returns are the env's own sums: no Monitor to read them from
             warnings.filterwarnings("ignore", "Evaluation environment is not wrapped with a ``Monitor``")
