@@ -11,8 +11,10 @@ All on the shipped walking config (``configs/walk.yaml``), ``--envs`` simulation
 - the same with one call per physics step (what the task needs: its spline reference changes at the physics rate);
 - ``batched env``: :class:`biped.envs.walk_batch.BatchedCommandWalk` with random actions (``vec_env: batch``);
 - ``DummyVecEnv``: the single envs one after the other (``vec_env: dummy``, what training used before);
-- training: PPO (the config's learner, SBX) on either, in steady state (one rollout and update first, to compile),
-  env steps per second over ``--train-rollouts`` rollouts and updates.
+- training: ``biped train`` (the config's learner, SBX's PPO, with the run's callbacks; no validation in the
+  window) on either, in steady state (two rollouts and updates first, to compile), env steps per second over
+  ``--train-rollouts`` rollouts and updates; and the pure walking task's (``configs/walk_pure.yaml``: the same
+  model, 128-128 networks) on the batch.
 
 Env steps per second, best of ``--repeats`` (the machine is shared: other load only slows a repeat down). Writes
 JSON and a bar figure.
@@ -24,6 +26,7 @@ import argparse
 import json
 import os
 import platform
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -35,16 +38,19 @@ import matplotlib.pyplot as plt
 import mujoco
 import mujoco.batch
 import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 from biped.envs.walk_batch import BatchedCommandWalk
-from biped.rl.algos import make_model, make_vec_env, seed_everything
+from biped.rl.algos import make_vec_env
 from biped.rl.config import load_train_config
+from biped.rl.train import train
 from biped.robot.config import load_robot
 from biped.robot.mjcf import build_model, servo_ctrl_slices
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "walk.yaml"
+PURE_CONFIG = ROOT / "configs" / "walk_pure.yaml"
 
 
 def physics_limit(n_envs: int, steps: int, repeats: int, per_substep: bool) -> float:
@@ -102,19 +108,40 @@ def vec_env_rate(venv: VecEnv, steps: int, repeats: int) -> float:
     return best
 
 
-def train_rate(kind: str, n_envs: int, rollouts: int) -> dict[str, float]:
-    """PPO with the shipped config on ``kind`` envs: steady-state env steps/s over ``rollouts`` rollouts and updates."""
-    cfg = load_train_config(CONFIG).model_copy(update={"n_envs": n_envs, "vec_env": kind})
-    seed_everything(cfg.seed)
-    env = make_vec_env(cfg.env.env_kwargs(), cfg.n_envs, seed=cfg.seed, kind=kind)  # type: ignore[arg-type]
-    model = make_model(cfg, env, None)
+class _RolloutClock(BaseCallback):
+    """The time and step count at the start of every rollout."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.marks: list[tuple[float, int]] = []
+
+    def _on_rollout_start(self) -> None:
+        self.marks.append((time.perf_counter(), self.num_timesteps))
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def train_rate(config: Path, kind: str, n_envs: int, rollouts: int) -> dict[str, float]:
+    """``biped train`` of ``config`` on ``kind`` envs, its callbacks included (episode statistics, checkpoints, the
+    progress of a run) but no validation in the window: steady-state env steps/s over ``rollouts`` rollouts and
+    updates, after two to compile."""
+    cfg = load_train_config(config)
     per = cfg.hyper.ppo.n_steps * n_envs
-    model.learn(per, progress_bar=False)  # compile
-    t0 = time.perf_counter()
-    model.learn(per * rollouts, reset_num_timesteps=False, progress_bar=False)
-    wall = time.perf_counter() - t0
-    env.close()
-    return {"steps_per_s": per * rollouts / wall, "steps": per * rollouts, "wall_s": wall}
+    update: dict[str, Any] = {
+        "n_envs": n_envs,
+        "vec_env": kind,
+        "timesteps": per * (rollouts + 3),  # the window: from the third rollout's start to the last's
+        "eval_freq": 10**9,
+        "checkpoint_freq": 10**9,
+    }
+    if cfg.warm_start is not None:  # fitted on one rollout's worth of steps: its cost is not the trainer's
+        update["warm_start"] = cfg.warm_start.model_copy(update={"steps": per})
+    clock = _RolloutClock()
+    with tempfile.TemporaryDirectory() as tmp:
+        train(cfg.model_copy(update=update), Path(tmp) / "run", progress=False, callbacks=[clock])
+    (t0, s0), (t1, s1) = clock.marks[2], clock.marks[-1]
+    return {"steps_per_s": (s1 - s0) / (t1 - t0), "steps": s1 - s0, "wall_s": t1 - t0}
 
 
 def main() -> None:
@@ -138,9 +165,11 @@ def main() -> None:
     dummy = make_vec_env(env_kwargs, n, seed=0, kind="dummy")
     rows["DummyVecEnv of single envs, random actions"] = vec_env_rate(dummy, args.steps, args.repeats)
     dummy.close()
-    train = {kind: train_rate(kind, n, args.train_rollouts) for kind in ("batch", "dummy")}
-    rows["PPO training on the batched env"] = train["batch"]["steps_per_s"]
+    train = {kind: train_rate(CONFIG, kind, n, args.train_rollouts) for kind in ("batch", "dummy")}
+    train["batch, configs/walk_pure.yaml"] = train_rate(PURE_CONFIG, "batch", n, args.train_rollouts)
+    rows["PPO training (biped train) on the batched env"] = train["batch"]["steps_per_s"]
     rows["PPO training on DummyVecEnv"] = train["dummy"]["steps_per_s"]
+    rows["PPO training, the pure task (128-128 networks)"] = train["batch, configs/walk_pure.yaml"]["steps_per_s"]
     limit = rows["physics limit (one batch call per control step)"]
     print(f"| {n} envs, shipped walking config | env steps/s | of the physics limit |\n|---|---|---|")
     for name, rate in rows.items():

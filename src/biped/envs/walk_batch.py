@@ -390,8 +390,7 @@ class BatchedCommandWalk(VecEnv):
         done = terminated | truncated
         self.ep_return += reward
         self.ep_length += 1
-        # the infos, a dict per env built from columns (Python lists: a float() per value would cost as much as
-        # the physics of a step)
+        # the infos: a dict per env, zipped from columns of Python values (cheaper than a float() per value)
         columns: list[list[Any]] = [np.where(blown, 0.0, terms[k]).tolist() for k in WALK_TERM_KEYS]
         columns += [(fallen & ~blown).tolist(), blown.tolist(), (x_now - self.x0).tolist(), self.friction.tolist()]
         columns += [self.command.tolist(), v.tolist()]
