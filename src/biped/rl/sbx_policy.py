@@ -4,8 +4,8 @@ SBX's rollout loop asks the policy for a new noise key every step (``reset_noise
 about a millisecond of op-by-op dispatch) and then samples with ``predict_all``, a compiled function of the whole
 actor and critic train states (optimizer moments included, flattened on every call). Here the split is compiled
 and ``predict_all`` takes only the two networks' parameters. Both compute what SBX's do, bit for bit (the same keys,
-the same actions, log-probabilities and values: ``tests/test_sbx_policy.py``); a rollout step's learner work takes
-about a tenth of the time it took.
+the same actions, log-probabilities and values: ``tests/test_sbx_policy.py``), in less time per step
+(``benchmarks/bench_batch.py`` times the training).
 """
 
 from __future__ import annotations
