@@ -1,26 +1,25 @@
-"""``biped/BipedWalk-v0``: the paper's RL task (§IV-B) on the project's MuJoCo model."""
+"""``biped/BipedWalk-v0``: the paper's RL task (§IV-B) on the project's MuJoCo model, a task over the robot core
+(:class:`biped.envs.robot_env.RobotEnv`)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any, Literal, cast
 
-import gymnasium as gym
-import mujoco
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from biped.control.pid import GainsConfig, load_gains
+from biped.control.pid import GainsConfig
 from biped.envs import rewards
 from biped.envs.randomization import PAPER_FRICTION, FrictionRange
+from biped.envs.robot_env import RobotEnv
 from biped.errors import ConfigError
 from biped.robot import names
-from biped.robot.config import RobotConfig, load_robot
-from biped.robot.mjcf import MOUNTS, Mount, set_servo_gains
-from biped.sim.engines import Physics, check_engine, make_physics
+from biped.robot.config import RobotConfig
+from biped.robot.mjcf import Mount, set_servo_gains
+from biped.sim.engines import check_engine
 from biped.sim.simulator import CONTACT_THRESHOLD_N, Simulator
-from biped.terrain.spec import Terrain, parse_terrain
+from biped.terrain.spec import Terrain
 
 ActionMode = Literal["position", "torque"]
 ACTION_MODES: tuple[ActionMode, ...] = ("position", "torque")
@@ -36,8 +35,6 @@ OBS_LAYOUT: tuple[tuple[str, int, str], ...] = (
     ("com_vel", 3, "m/s"),
 )
 OBS_SIZE = sum(n for _, n, _ in OBS_LAYOUT)
-#: Control period of the policy, s (paper: 50 Hz).
-CONTROL_DT = 0.02
 
 
 def obs_slices() -> dict[str, slice]:
@@ -64,12 +61,7 @@ def position_targets(
     return q0 + a * np.where(a >= 0, hi - q0, q0 - lo)
 
 
-def control_frame_skip(dt: float) -> int:
-    """Physics steps of ``dt`` s per control step of :data:`CONTROL_DT` (at least one)."""
-    return max(1, round(CONTROL_DT / dt))
-
-
-class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+class BipedWalkEnv(RobotEnv):
     """Walk forward on flat ground with the 6-DoF biped (paper §IV-B, eq. 4, Table III).
 
     ## Action space
@@ -138,15 +130,13 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``nonfinite``, ``healthy``.
 
     ## Evaluation hook
-    ``env.unwrapped.substep_hook(sim, q_ref)``, when set, runs after every 1 ms physics step: ``biped eval`` records
+    ``env.unwrapped.substep_hook(sim, q_ref)``, when set, runs after every physics step: ``biped eval`` records
     a full-rate :class:`~biped.sim.trajectory.Trajectory` with it. ``env.unwrapped.sim`` is the
-    :class:`~biped.sim.simulator.Simulator`.
+    :class:`~biped.sim.simulator.Simulator` (:class:`~biped.envs.robot_env.RobotEnv`, the robot core).
 
     ## Arguments
     Every tunable is a keyword of the constructor, reachable through ``gym.make("biped/BipedWalk-v0", **kw)``.
     """
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}  # noqa: RUF012
 
     def __init__(
         self,
@@ -176,36 +166,26 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         terrain: str | Terrain | None = None,
         engine: str = "mujoco",
     ) -> None:
-        if mount not in MOUNTS:
-            raise ValueError(f"mount must be one of {MOUNTS} (got {mount!r})")
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES} (got {action_mode!r})")
-        if frame_skip is not None and frame_skip < 1:
-            raise ValueError(f"frame_skip must be >= 1 (got {frame_skip})")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} (got {render_mode!r})")
-        # a dict is a robot description stored with a policy (biped.rl.algos); None is configs/robot.yaml
-        self.robot = (
-            load_robot() if robot is None else RobotConfig.model_validate(robot) if isinstance(robot, dict) else robot
-        )
-        self.mount: Mount = mount
-        self.action_mode: ActionMode = action_mode
-        #: The ground (``KIND:PARAMS`` or a :class:`~biped.terrain.Terrain`; None: the paper's flat floor).
-        self.terrain = parse_terrain(terrain, "terrain")
-        #: The physics engine (:mod:`biped.sim.engines`; policies are trained on MuJoCo, ``pybullet`` checks them).
-        self.engine = check_engine(engine)
-        if self.engine != "mujoco" and (action_mode == "torque" or render_mode is not None):
+        if action_mode == "torque" and check_engine(engine) != "mujoco":
             raise ConfigError(f"the {engine} engine runs position-mode policies without rendering (MuJoCo does all)")
-        sim, servos = make_physics(
-            self.engine, self.robot, (load_gains() if gains is None else gains).arrays(), mount, self.terrain
+        super().__init__(
+            robot=robot,
+            mount=mount,
+            frame_skip=frame_skip,
+            episode_duration=episode_duration,
+            friction_range=friction_range,
+            healthy_z_range=healthy_z_range,
+            max_tilt=max_tilt,
+            reset_noise_scale=reset_noise_scale,
+            gains=gains,
+            render_mode=render_mode,
+            render_size=render_size,
+            terrain=terrain,
+            engine=engine,
         )
-        self.sim: Physics = sim
-        self.servos = servos
-        self.frame_skip = control_frame_skip(self.sim.dt) if frame_skip is None else int(frame_skip)
-        self.control_dt = self.sim.dt * self.frame_skip
-        self.max_steps = round(episode_duration / self.control_dt)
-        if self.max_steps < 1:
-            raise ValueError(f"episode_duration must cover at least one control step (got {episode_duration})")
+        self.action_mode: ActionMode = action_mode
         self.weights = rewards.RewardWeights(
             forward=forward_weight,
             lateral=lateral_weight,
@@ -218,35 +198,15 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             control=control_weight,
             healthy=healthy_reward,
         )
-        self.friction_range = (
-            friction_range if isinstance(friction_range, FrictionRange) else FrictionRange(*friction_range)
-        )
-        leg = self.robot.leg_length
-        self.healthy_z_range = (0.55 * leg, 1.5 * leg) if healthy_z_range is None else tuple(healthy_z_range)
-        self.max_tilt = float(max_tilt)
-        self.reset_noise_scale = float(reset_noise_scale)
         self.q_stand = standing_pose(knee_bend)
-        self.q_lower, self.q_upper = self.robot.joint_lower, self.robot.joint_upper
-        self.effort = self.robot.effort_limit
         if action_mode == "torque" and isinstance(self.sim, Simulator):
             set_servo_gains(self.sim.model, 0.0, 0.0, 0.0)  # the servos take the action as a torque command
 
         self.action_space = spaces.Box(-1.0, 1.0, (names.N_JOINTS,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
-        self.render_mode = render_mode
-        self._render_size = render_size
-        self._renderer: mujoco.Renderer | None = None
-
-        self._steps = 0
-        self._x0 = 0.0
-        self._x_last = 0.0
-        self._vz_prev = 0.0
         self._q_ref = self.q_stand.copy()
         self._last_obs = np.zeros(OBS_SIZE, np.float32)
-        self.friction = self.sim.friction
         self._obs = np.zeros(OBS_SIZE)
-        #: Called after every physics step with the simulator and the joint targets (evaluation records with it).
-        self.substep_hook: Callable[[Physics, NDArray[np.float64]], None] | None = None
 
     # ------------------------------------------------------------------ task accessors
     def _observation(self, rpy: NDArray[np.float64] | None = None) -> NDArray[np.float32]:
@@ -264,16 +224,6 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         obs[23:26] = sim.com_vel()
         return obs.astype(np.float32)
 
-    def is_healthy(self, rpy: NDArray[np.float64] | None = None) -> bool:
-        """Upright: waist height within range, small pitch and roll, and only the feet touch the floor."""
-        lo, hi = self.healthy_z_range
-        return self.sim.fall_reason(lo, hi, self.max_tilt, rpy) is None
-
-    @property
-    def q_ref(self) -> NDArray[np.float64]:
-        """The joint targets of the last action (position mode), rad; the measured angles in torque mode."""
-        return self._q_ref.copy()
-
     # ------------------------------------------------------------------ gym API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -286,10 +236,8 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         q0 = np.clip(self.q_stand + noise, self.q_lower, self.q_upper)
         self.sim.reset(q0)
         self.servos.reset()
-        self._steps = 0
-        self._q_ref = q0.copy()
-        self._x0 = float(self.sim.com_pos()[0])
-        self._vz_prev = float(self.sim.com_vel()[2])
+        self._start_episode()
+        self._q_ref = q0.copy()  # in torque mode, the measured angles after each step
         obs = self._observation()
         self._last_obs = obs
         return obs, self._info(fell=False, nonfinite=False, healthy=True)
@@ -335,30 +283,3 @@ class BipedWalkEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         info = self._info(fell=False, nonfinite=True, healthy=False, finite=False)
         info.update(dict.fromkeys(rewards.TERM_KEYS, 0.0))
         return self._last_obs.copy(), 0.0, True, False, info
-
-    def _info(self, fell: bool, nonfinite: bool, healthy: bool, finite: bool = True) -> dict[str, Any]:
-        if finite:
-            self._x_last = float(self.sim.com_pos()[0])
-        return {
-            "friction": self.friction,
-            "x_position": self._x_last,
-            "distance": self._x_last - self._x0,
-            "fell": fell,
-            "nonfinite": nonfinite,
-            "healthy": healthy,
-        }
-
-    def render(self) -> NDArray[np.uint8] | None:
-        if self.render_mode != "rgb_array":
-            return None
-        if self._renderer is None:
-            h, w = self._render_size
-            self._renderer = mujoco.Renderer(self.sim.render_model, h, w)
-        self._renderer.update_scene(cast(Simulator, self.sim).data, camera="side")  # rendering: MuJoCo only
-        frame: NDArray[np.uint8] = self._renderer.render()
-        return frame
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None

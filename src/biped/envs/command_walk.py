@@ -1,7 +1,8 @@
 """``biped/BipedCommandWalk-v0``: walk at a commanded speed, the hybrid spline + RL controller of the paper's §VI.
 
-The paper's task (:class:`biped.envs.biped_walk.BipedWalkEnv`) stays as it is; this one shares its robot, servos,
-fall test and rendering and changes what a controller is asked for and what it sees (``docs/rl.md``).
+A task over the robot core (:class:`biped.envs.robot_env.RobotEnv`) beside the paper's
+(:class:`biped.envs.biped_walk.BipedWalkEnv`): the same robot, servos, fall test and rendering, another command,
+action, observation and reward (``docs/rl.md``).
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ from numpy.typing import NDArray
 
 from biped.control.hybrid import SENSOR_BLOCKS, HybridController, Readings, joint_bounds
 from biped.control.pid import GainsConfig
-from biped.envs.biped_walk import BipedWalkEnv
 from biped.envs.perturbations import (
     Incline,
     Level,
@@ -28,6 +28,7 @@ from biped.envs.perturbations import (
     draw_pushes,
 )
 from biped.envs.randomization import PAPER_FRICTION, FrictionRange
+from biped.envs.robot_env import RobotEnv
 from biped.envs.walk_config import WalkTaskConfig, as_task
 from biped.envs.walk_rewards import WALK_TERM_KEYS, eq4_weights, walk_terms, walk_total
 from biped.errors import ConfigError
@@ -105,7 +106,7 @@ def reference_gait(
     return sampled_gait(robot, params, duration, speed, dt)
 
 
-class BipedCommandWalkEnv(BipedWalkEnv):
+class BipedCommandWalkEnv(RobotEnv):
     """Walk forward at a commanded speed for ``episode_duration`` s (``task``: :class:`WalkTaskConfig`).
 
     ## Reference gait
@@ -133,7 +134,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
     orientation is referred to gravity), the latency, and the pushes (times and impulses); sensor noise every step.
 
     ## Episode end
-    As the paper's task: a fall or a non-finite state terminates, ``episode_duration`` truncates.
+    A fall (the robot core's test) or a non-finite state terminates, ``episode_duration`` truncates.
     """
 
     def __init__(
@@ -155,7 +156,6 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         super().__init__(
             robot=robot,
             mount=mount,
-            action_mode="position",
             episode_duration=episode_duration,
             friction_range=friction_range,
             reset_noise_scale=self.task.reset_noise,
@@ -297,7 +297,7 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """``options={"speed": v}`` fixes this episode's command (any value the fast gait covers)."""
-        super(BipedWalkEnv, self).reset(seed=seed)
+        super().reset(seed=seed)
         speed = None if options is None else options.get("speed")
         draw = self.draw_episode(self.np_random, speed)
         self.command = draw.command
@@ -317,12 +317,10 @@ class BipedCommandWalkEnv(BipedWalkEnv):
         q0 = np.clip(q0, self.q_lower, self.q_upper)
         self.sim.reset(q0, x=self.gait.waist_x0, pitch=self.gait_base.waist_pitch)
         self.servos.reset()
-        self._steps, self._k = 0, 0
+        self._start_episode()
+        self._k = 0
         self.controller.reset(self.gait, self.command)
         self._q_ref = self.controller.standing_reference
-        self._x0 = float(self.sim.com_pos()[0])
-        self._x_last = self._x0
-        self._vz_prev = float(self.sim.com_vel()[2])
         self._window_x = [None, None]
         obs = self._observation()
         self._last_obs = obs

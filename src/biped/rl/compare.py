@@ -103,7 +103,8 @@ def _get(metrics: dict[str, Any], path: tuple[str, ...]) -> float | None:
 def paper_eq4_return(traj: Trajectory, robot: RobotConfig) -> tuple[float, int]:
     """The eq. (4) return of a recorded run with Table III's weights, every 0.02 s (the paper's control step),
     the action term from the run's joint reference about the paper env's standing pose. Returns (return, steps)."""
-    from biped.envs.biped_walk import CONTROL_DT, standing_pose
+    from biped.envs.biped_walk import standing_pose
+    from biped.envs.robot_env import CONTROL_DT
 
     frame_skip = max(1, round(CONTROL_DT / robot.simulation.timestep))
     return _eq4_return(traj, robot, rewards.PAPER_WEIGHTS, frame_skip, standing_pose(0.4))

@@ -11,9 +11,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped.envs import make_task_env
-from biped.envs.biped_walk import BipedWalkEnv
 from biped.envs.command_walk import BipedCommandWalkEnv
 from biped.envs.randomization import FrictionRange
+from biped.envs.robot_env import RobotEnv
 from biped.errors import ConfigError
 from biped.eval.metrics import gait_metrics
 from biped.rl.algos import load_policy
@@ -47,7 +47,7 @@ SATURATED_ACTION = 0.95
 
 
 def run_episode(
-    env: BipedWalkEnv, policy: Any, seed: int, film: bool = False, fps: int = DEFAULT_FPS, wrenches: bool = True
+    env: RobotEnv, policy: Any, seed: int, film: bool = False, fps: int = DEFAULT_FPS, wrenches: bool = True
 ) -> Episode:
     """One deterministic episode of ``policy`` (anything with SB3's ``predict``) from ``env.reset(seed=seed)``
     (``wrenches``: record the feet's contact wrenches, which a ROS bag of the episode needs)."""
@@ -181,7 +181,7 @@ def evaluate(
     randomize: bool = False,
     spline_only: bool = False,
     engine: str = "mujoco",
-) -> tuple[dict[str, Any], list[Episode], BipedWalkEnv]:
+) -> tuple[dict[str, Any], list[Episode], RobotEnv]:
     """Evaluate the policy in ``model_path`` on ``episodes`` seeded episodes in the env it was trained in (with
     ``friction`` replacing its friction range when given, ``robot`` replacing its robot when given, and any
     ``env_overrides`` keywords). Returns the summary, the episodes and the env.
@@ -210,7 +210,7 @@ def evaluate(
             raise ConfigError(f"--randomize: the {engine} engine has no mass, motor, payload or incline randomization")
         env_kwargs["engine"] = engine
     env = make_task_env(env_kwargs).unwrapped
-    assert isinstance(env, BipedWalkEnv)
+    assert isinstance(env, RobotEnv)
     expected = getattr(model, "obs_size", None)  # an ONNX actor: its input size against this env's observation
     given = int(np.prod(env.observation_space.shape or (0,)))
     if expected is not None and expected != given:
@@ -269,7 +269,7 @@ def _describe(env_kwargs: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def video_overlay(env: BipedWalkEnv, episode: Episode, title: str = "") -> Overlay:
+def video_overlay(env: RobotEnv, episode: Episode, title: str = "") -> Overlay:
     """What the video of ``episode`` shows beside the robot: the walking task's command and pushes (the paper's
     task has neither), the measured speed, and ``title``."""
     if not isinstance(env, BipedCommandWalkEnv):

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped.control.hybrid import HybridController, Readings
-from biped.envs.biped_walk import control_frame_skip
+from biped.envs.robot_env import control_frame_skip
 from biped.envs.walk_config import WalkTaskConfig
 from biped.errors import BipedError
 from biped.gait.params import load_gait
