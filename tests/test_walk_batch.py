@@ -45,8 +45,9 @@ def _kwargs(**task_update: Any) -> dict[str, Any]:
             "action": {"mode": "pure", "bound": [0.8, 1.2, 0.8], "timing": 0.0},
             "reward": {"power": 0.02, "torque": 0.01, "imitation": 2.0},
         },  # targets alone, the clock running, imitating the reference
+        {"action": {"mode": "pure", "bound": [0.8, 1.2, 0.8], "timing": 0.0, "ramp": True, "feed_forward": 0.2}},
     ],
-    ids=["residual", "pure_power_torque_imitation"],
+    ids=["residual", "pure_power_torque_imitation", "pure_ramp"],
 )
 def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str, Any]) -> None:
     base = _kwargs()["task"].model_dump()
@@ -88,7 +89,7 @@ def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str,
     assert done_seen > truncated_seen  # episodes fell and were reset
     if not update:
         assert truncated_seen >= 1  # and the spline walk under small residuals walked to the end
-    assert pushed > 0
+    assert pushed > 0, (done_seen, truncated_seen)
 
 
 @pytest.mark.parametrize(

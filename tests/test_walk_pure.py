@@ -40,6 +40,38 @@ def test_pure_targets_are_held_position_commands_after_the_latency() -> None:
     assert c.rk == 2 * n  # the clock ran two control steps
 
 
+def test_ramped_targets_move_linearly_to_each_action_after_the_latency() -> None:
+    env = make(nominal_task(action={**PURE, "ramp": True}))
+    env.reset(seed=0, options={"speed": V0})
+    c: HybridController = env.controller
+    n, dt = env.frame_skip, env.sim.dt
+    t0 = c.q_home
+    a1, a2, a3 = np.full(6, 0.2), np.full(6, -0.1), np.full(6, 0.05)
+    t1, t2, t3 = (c.q_home + a * c.bound for a in (a1, a2, a3))
+    frac = (np.arange(1, n + 1) / n)[:, None]
+    q1, qd1 = c.targets(a1)  # from the home pose to t1 over the control step, the slope as the velocity
+    np.testing.assert_allclose(q1, t0 + frac * (t1 - t0))
+    np.testing.assert_allclose(qd1, np.tile((t1 - t0) / (n * dt), (n, 1)))
+    np.testing.assert_allclose(q1[-1], t1)
+    env.reset(seed=0, options={"speed": V0})
+    d = 3  # an episode's latency delays every ramp by d physics steps: each starts where the last one ends
+    q1, qd1 = c.targets(a1, latency_steps=d)
+    np.testing.assert_allclose(q1[:d], np.tile(t0, (d, 1)))
+    assert not qd1[:d].any()
+    np.testing.assert_allclose(q1[d:], t0 + frac[: n - d] * (t1 - t0))
+    q2, qd2 = c.targets(a2, latency_steps=d)  # the first d steps finish the ramp to t1, then t1 to t2 starts
+    np.testing.assert_allclose(q2[:d], t0 + frac[n - d :] * (t1 - t0))
+    np.testing.assert_allclose(q2[d - 1], t1)
+    np.testing.assert_allclose(qd2[:d], np.tile((t1 - t0) / (n * dt), (d, 1)))
+    np.testing.assert_allclose(q2[d:], t1 + frac[: n - d] * (t2 - t1))
+    np.testing.assert_allclose(qd2[d:], np.tile((t2 - t1) / (n * dt), (n - d, 1)))
+    q3, _ = c.targets(a3, latency_steps=d)
+    np.testing.assert_allclose(q3[d - 1], t2)
+    np.testing.assert_allclose(q3[d:], t2 + frac[: n - d] * (t3 - t2))
+    with pytest.raises(ValueError, match="ramp needs"):
+        ActionConfig.model_validate({"mode": "residual", "ramp": True})
+
+
 def test_the_pure_clock_runs_and_the_imitation_reward_measures_the_pose() -> None:
     w, sigma = 2.0, 0.4
     env = make(nominal_task(action=PURE, reward={"imitation": w, "imitation_sigma": sigma}))
@@ -60,7 +92,7 @@ def test_the_pure_clock_runs_and_the_imitation_reward_measures_the_pose() -> Non
 
 
 def _batch(n: int = 4, top: float = 0.5, **task: Any) -> BatchedCommandWalk:
-    t = nominal_task(action=PURE, command={"low": 0.0, "high": top, "levels": 3}, **task)
+    t = nominal_task(**{"action": PURE, **task}, command={"low": 0.0, "high": top, "levels": 3})
     return BatchedCommandWalk({"task": t, "episode_duration": SHORT}, n, nthread=1)
 
 
@@ -80,6 +112,24 @@ def test_the_reference_action_leads_the_reference_and_walks_it() -> None:
         led = batch.Q[batch.level, k] + gains.kd / gains.kp * batch.QD[batch.level, k]
         inside = np.abs((led - batch.q_home) / batch.bound) < 1.0
         np.testing.assert_allclose((batch.q_home + a * batch.bound)[inside], led[inside], atol=1e-12)
+        _, _, done, infos = batch.step(a.astype(np.float32))
+        assert not done.any() and not any(i["fell"] for i in infos)
+        e = batch.sim.joint_pos() - batch.Q[batch.level, batch.rk]
+        worst = max(worst, float(np.abs(e).max()))
+    assert worst < 0.07  # rad
+
+
+def test_the_ramped_reference_action_ends_on_the_reference_and_walks_it() -> None:
+    """Ramped targets carry their velocity: the reference action is the reference's angles where the ramp ends."""
+    batch = _batch(top=V0, action={**PURE, "ramp": True})
+    batch.seed(0)
+    batch.reset()
+    worst = 0.0
+    for _ in range(150):
+        a = batch.reference_action()
+        end = batch.Q[batch.level, batch.rk + batch.frame_skip]
+        inside = np.abs((end - batch.q_home) / batch.bound) < 1.0
+        np.testing.assert_allclose((batch.q_home + a * batch.bound)[inside], end[inside], atol=1e-12)
         _, _, done, infos = batch.step(a.astype(np.float32))
         assert not done.any() and not any(i["fell"] for i in infos)
         e = batch.sim.joint_pos() - batch.Q[batch.level, batch.rk]

@@ -31,6 +31,33 @@ def joint_bounds(action: ActionConfig) -> NDArray[np.float64]:
     return np.tile(np.asarray(action.bound, dtype=float), 2)
 
 
+def ramp_targets(
+    before: NDArray[np.float64],
+    old: NDArray[np.float64],
+    new: NDArray[np.float64],
+    latency: int | NDArray[np.int64],
+    frame_skip: int,
+    dt: float,
+    feed_forward: float = 1.0,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The servo references of one control step of ramped pure targets (``action.ramp``): each action's targets
+    move linearly from the last action's over ``frame_skip`` physics steps of ``dt`` s, delayed by ``latency``
+    steps, so that the first ``latency`` steps finish the last ramp (``before`` → ``old``) and the rest start this
+    one (``old`` → ``new``); the reference velocity is ``feed_forward`` times the ramp's slope. Targets
+    ``(..., 6)``, latency ``(...)``; returns ``(..., frame_skip, 6)`` positions and velocities (one function for the
+    single env and the batch)."""
+    j = np.arange(frame_skip)
+    lat = np.asarray(latency)[..., None]
+    last = j < lat  # (..., frame_skip): the last action's ramp
+    i = np.where(last, frame_skip - lat + j, j - lat)  # the step within its ramp
+    frac = ((i + 1) / frame_skip)[..., None]
+    start = np.where(last[..., None], before[..., None, :], old[..., None, :])
+    end = np.where(last[..., None], old[..., None, :], new[..., None, :])
+    q: NDArray[np.float64] = start + frac * (end - start)
+    qd: NDArray[np.float64] = (end - start) * (feed_forward / (frame_skip * dt))
+    return q, qd
+
+
 @dataclass(frozen=True)
 class Readings:
     """One sample of the robot's sensors, joint arrays in ``JOINT_NAMES`` order."""
@@ -76,6 +103,7 @@ class HybridController:
         self.rk, self.rf = 0, 0.0  # the reference gait's time, in physics steps: index and fraction
         self.rate = 1.0  # the reference clock's rate now applied
         self.offset = self.action_offset(np.zeros(names.N_JOINTS))
+        self.offset_before = self.offset  # the targets the last action's ramp started from (action.ramp)
         self.prev_action = np.zeros(self.n_actions)
 
     @property
@@ -111,16 +139,20 @@ class HybridController:
         """The servo references of the next ``frame_skip`` physics steps for action ``a`` (clipped to [-1, 1]),
         ``(frame_skip, 6)`` each: the previous action's for ``latency_steps`` steps, then this one's, on the reference
         gait (residual, its clock advancing at the old then the new rate, interpolated between samples) or alone
-        (pure: the targets themselves, held, with a zero reference velocity; the clock advancing at rate 1). Advances
+        (pure: the targets themselves, held with a zero reference velocity or ramped, :func:`ramp_targets`; the clock
+        advancing at rate 1). Advances
         the reference clock and makes the action the previous action."""
         a = np.minimum(np.maximum(np.asarray(a, dtype=np.float64), -1.0), 1.0)
         new, old, rate = self.action_offset(a[: names.N_JOINTS]), self.offset, self.clock_rate(a)
         n, d, g = self.frame_skip, latency_steps, self.gait
         offsets = np.empty((n, names.N_JOINTS))
         offsets[:d], offsets[d:] = old, new
+        before, self.offset_before = self.offset_before, old
         self.offset, self.prev_action = new, a
         if self.action.mode == "pure":  # the reference gait is only the clock (and the reward's): it runs at rate 1
             self.rk += n
+            if self.action.ramp:
+                return ramp_targets(before, old, new, d, n, g.dt, self.action.feed_forward)
             return offsets, np.zeros((n, names.N_JOINTS))
         rates = np.full(n, rate)
         rates[:d] = self.rate

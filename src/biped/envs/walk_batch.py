@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from biped.control.hybrid import OBS_SCALE, SENSOR_BLOCKS
+from biped.control.hybrid import OBS_SCALE, SENSOR_BLOCKS, ramp_targets
 from biped.envs.command_walk import BipedCommandWalkEnv
 from biped.envs.walk_rewards import WALK_TERM_KEYS
 from biped.errors import ConfigError
@@ -100,6 +100,7 @@ class BatchedCommandWalk(VecEnv):
         self.command = np.zeros(n)
         self.rk, self.rf, self.rate = np.zeros(n, dtype=np.int64), np.zeros(n), np.ones(n)
         self.offset = np.zeros((n, names.N_JOINTS))
+        self.offset_before = np.zeros((n, names.N_JOINTS))
         self.prev_action = np.zeros((n, self.n_act))
         self.k, self.steps = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         self.latency = np.zeros(n, dtype=np.int64)
@@ -121,7 +122,7 @@ class BatchedCommandWalk(VecEnv):
     _INFO_KEYS = (*WALK_TERM_KEYS, "fell", "nonfinite", "distance", "friction", "command_mps", "speed_mps")
 
     #: The task's rows that a push-recovery trial restores (with the physics), besides the observation.
-    _TRIAL_ROWS = ("rk", "rf", "rate", "offset", "prev_action", "k", "steps", "x0", "vz_prev")
+    _TRIAL_ROWS = ("rk", "rf", "rate", "offset", "offset_before", "prev_action", "k", "steps", "x0", "vz_prev")
 
     # ------------------------------------------------------------------ episodes
     def _reset_envs(self, ids: Sequence[int] | NDArray[np.int64]) -> None:
@@ -150,6 +151,7 @@ class BatchedCommandWalk(VecEnv):
         sim.reset(ids, poses, x=self.waist_x0[self.level[ids]], pitch=env.gait_base.waist_pitch)
         self.rk[ids], self.rf[ids], self.rate[ids] = 0, 0.0, 1.0
         self.offset[ids] = 0.0 if self.ctrl_cfg.mode == "residual" else self._pure(np.zeros((len(ids), 6)))
+        self.offset_before[ids] = self.offset[ids]
         self.prev_action[ids] = 0.0
         self.k[ids], self.steps[ids] = 0, 0
         self.x0[ids] = sim.com_pos()[ids, 0]
@@ -187,11 +189,18 @@ class BatchedCommandWalk(VecEnv):
         next control step, as a share of the bound about the standing pose (clipped to [-1, 1]): the reference's
         angles mid-step, led by ``kd/kp`` times its velocities, which is the velocity feed-forward the spline walk
         gives its PID (``kp·(q_ref + kd/kp·q̇_ref − q) − kd·q̇ = kp·(q_ref − q) + kd·(q̇_ref − q̇)``). The labels of an
-        imitation warm start (:mod:`biped.rl.imitation`)."""
+        imitation warm start (:mod:`biped.rl.imitation`). Ramped targets (``action.ramp``) carry ``feed_forward``
+        of that velocity feed-forward themselves: their action is the reference's angles at the end of the control
+        step, where the ramp ends, led by ``(1 - feed_forward)·kd/kp`` times its velocities there."""
         if self.ctrl_cfg.mode != "pure":
             raise ConfigError("a reference action is the pure action's (action.mode: pure)")
-        k = np.minimum(self.rk + self.frame_skip // 2, self.Q.shape[1] - 1)
-        q = self.Q[self.level, k] + self.lead * self.QD[self.level, k]
+        last = self.Q.shape[1] - 1
+        if self.ctrl_cfg.ramp:
+            k = np.minimum(self.rk + self.frame_skip, last)
+            q = self.Q[self.level, k] + (1.0 - self.ctrl_cfg.feed_forward) * self.lead * self.QD[self.level, k]
+        else:
+            k = np.minimum(self.rk + self.frame_skip // 2, last)
+            q = self.Q[self.level, k] + self.lead * self.QD[self.level, k]
         a: NDArray[np.float64] = np.clip((q - self.q_home) / self.bound, -1.0, 1.0)
         return a
 
@@ -212,10 +221,13 @@ class BatchedCommandWalk(VecEnv):
         new = joint * self.bound if self.ctrl_cfg.mode == "residual" else self._pure(joint)
         held = np.arange(fs)[None, :] < self.latency[:, None]  # (N, fs): the previous action's steps
         offsets = np.where(held[:, :, None], self.offset[:, None, :], new[:, None, :])
-        self.offset = new
+        before, old = self.offset_before, self.offset
+        self.offset_before, self.offset = old, new
         self.prev_action = a
         if self.ctrl_cfg.mode == "pure":  # the clock runs at rate 1
             self.rk = self.rk + fs
+            if self.ctrl_cfg.ramp:
+                return ramp_targets(before, old, new, self.latency, fs, self.dt, self.ctrl_cfg.feed_forward)
             return offsets, np.zeros((n, fs, names.N_JOINTS))
         timing = self.ctrl_cfg.timing
         rate = 1.0 + timing * a[:, names.N_JOINTS] if timing > 0 else np.ones(n)

@@ -83,11 +83,19 @@ class ActionConfig(StrictModel):
     #: (0.5: half to one and a half times the gait's pace), so that the policy can step sooner or later; 0: the
     #: gait's own timing and 6 actions.
     timing: Annotated[float, Field(ge=0.0, le=0.9)] = 0.0
+    #: Pure mode: the servos' targets move linearly from the last action's to this one's over a control step (a
+    #: motion profile, as the XM540's profile settings give), ``feed_forward`` times that slope their reference
+    #: velocity (its velocity feed-forward gain); False: each action's targets held with a zero reference velocity,
+    #: so that every new action is a step for the PID and its D term brakes every motion.
+    ramp: bool = False
+    feed_forward: Annotated[float, Field(ge=0.0, le=1.0)] = 1.0
 
     @model_validator(mode="after")
     def _gait_options_need_a_gait(self) -> ActionConfig:
         if self.mode == "pure" and self.timing > 0:
             raise ValueError("action.timing needs action.mode = residual (a pure policy has no gait clock to pace)")
+        if self.mode == "residual" and self.ramp:
+            raise ValueError("action.ramp needs action.mode = pure (a residual rides on the gait's own velocity)")
         return self
 
     @property
