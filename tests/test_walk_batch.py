@@ -43,11 +43,11 @@ def _kwargs(**task_update: Any) -> dict[str, Any]:
         {},  # the shipped config: the residual on the spline, the paced clock
         {
             "action": {"mode": "pure", "bound": [0.8, 1.2, 0.8], "timing": 0.0},
-            "reward": {"power": 0.02, "torque": 0.01, "imitation": 2.0},
+            "reward": {"power": 0.02, "imitation": 2.0},
         },  # targets alone, the clock running, imitating the reference
         {"action": {"mode": "pure", "bound": [0.8, 1.2, 0.8], "timing": 0.0, "ramp": True, "feed_forward": 0.2}},
     ],
-    ids=["residual", "pure_power_torque_imitation", "pure_ramp"],
+    ids=["residual", "pure_power_imitation", "pure_ramp"],
 )
 def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str, Any]) -> None:
     base = _kwargs()["task"].model_dump()

@@ -234,21 +234,6 @@ def test_the_power_penalty_prices_the_servos_mechanical_power() -> None:
         assert info_off["reward_power"] == 0.0 and reward == pytest.approx(reward_off + info["reward_power"])
 
 
-def test_the_torque_penalty_prices_the_servos_torques_squared() -> None:
-    w = 0.05
-    env, off = make(nominal_task(reward={"torque": w})), make()
-    env.reset(seed=0, options={"speed": V0})
-    off.reset(seed=0, options={"speed": V0})
-    rng = np.random.default_rng(1)
-    for _ in range(20):
-        a = rng.uniform(-0.5, 0.5, 6).astype(np.float32)
-        _, reward, _, _, info = env.step(a)
-        _, reward_off, _, _, info_off = off.step(a)
-        torque_sq = float(np.square(mj(env).joint_torque()).sum())
-        assert torque_sq > 0 and info["reward_torque"] == pytest.approx(-w * torque_sq * env.control_dt)
-        assert info_off["reward_torque"] == 0.0 and reward == pytest.approx(reward_off + info["reward_torque"])
-
-
 def test_command_levels_hold_the_spline_gaits_speed() -> None:
     levels = command_levels(0.0, 0.5, 11, V0)
     assert levels[0] == 0.0 and levels[-1] == 0.5 and V0 in levels and len(levels) == 11

@@ -82,8 +82,8 @@ class BatchedCommandWalk(VecEnv):
         self.max_steps = env.max_steps
         self.healthy_z, self.max_tilt = env.healthy_z_range, env.max_tilt
         self.w, self.w4 = env.task.reward, env.weights
-        if self.w.power > 0 or self.w.torque > 0:
-            self.sim.derived("qfrc_actuator")  # bound before the first step: the power and torque terms read it
+        if self.w.power > 0:
+            self.sim.derived("qfrc_actuator")  # bound before the first step: the power term reads it after each
         n = n_envs
         # The sensor noise of a step is one draw per env over every noisy block, in the observation's order: the
         # single env's block-by-block draws from the same generator, bit for bit (``normal(0, sd)`` is
@@ -312,7 +312,6 @@ class BatchedCommandWalk(VecEnv):
         rate = self.rate if self.ctrl_cfg.timing > 0 else np.ones(self.num_envs)
         n = len(v)
         power = np.abs(self.sim.joint_torque() * self.sim.joint_vel()).sum(axis=1) if w.power > 0 else np.zeros(n)
-        torque_sq = np.square(self.sim.joint_torque()).sum(axis=1) if w.torque > 0 else np.zeros(n)
         if w.imitation > 0:
             e = self.sim.joint_pos() - self._reference_angles()
             imitation = w.imitation * np.exp(-(e * e).sum(axis=1) / w.imitation_sigma**2)
@@ -331,7 +330,6 @@ class BatchedCommandWalk(VecEnv):
             "reward_pace": -w.pace * (rate - 1.0) ** 2,
             "reward_power": -w.power * power,
             "reward_imitation": imitation,
-            "reward_torque": -w.torque * torque_sq,
         }
         return {k: r * dt for k, r in rates.items()}
 

@@ -105,8 +105,8 @@ class ActionConfig(StrictModel):
 
 class WalkRewardConfig(StrictModel):
     """Weights of the walking reward (``biped.envs.walk_rewards``), per second: speed tracking and alive, eq. (4)'s
-    penalties with smaller weights, an action-rate penalty, a clock-pace penalty, power and torque penalties and the
-    imitation of the reference gait's joint angles."""
+    penalties with smaller weights, an action-rate penalty, a clock-pace penalty, a power penalty and the imitation of
+    the reference gait's joint angles."""
 
     tracking: NonNeg = 1.0  # × exp(-(v - v_target)² / sigma²)
     tracking_sigma: Pos = 0.15  # m/s
@@ -122,7 +122,6 @@ class WalkRewardConfig(StrictModel):
     action_rate: NonNeg = 0.02  # per unit² of action change between control steps
     pace: NonNeg = 0.0  # per unit² of the reference clock's pace away from 1 (action.timing)
     power: NonNeg = 0.0  # per W of the servos' mechanical power, Σ|τ·q̇|
-    torque: NonNeg = 0.0  # per (N·m)² of the servos' torques, Στ²
     imitation: NonNeg = 0.0  # × exp(-Σ(q - q_ref)² / imitation_sigma²), q_ref the reference gait's angles now
     imitation_sigma: Annotated[float, Field(ge=0.01, le=5.0)] = 0.5  # rad, over the six joints
 

@@ -18,8 +18,6 @@ and the critic's targets stay of order one to ten whatever the control rate.
 - ``reward_power`` = ``−w_power · Σ|τ·q̇|``, the servos' mechanical power (W, every joint, no regeneration: the
   cost of transport's integrand) at the end of the control step: it prices effort itself, where the control
   penalty prices only the distance from the reference gait.
-- ``reward_torque`` = ``−w_torque · Στ²``, the servos' torques squared (legged_gym's torque term): it prices
-  holding a joint at full torque too, where the power term sees only torque that moves the joint.
 - ``reward_imitation`` = ``w_imit · exp(−Σ(q − q_ref)²/σ_imit²)``, ``q`` the joint angles at the end of the control
   step and ``q_ref`` the reference gait's at the reference clock then: the spline gait as a motion to imitate
   (DeepMimic's pose term), for a pure policy that has no gait under its action.
@@ -47,7 +45,6 @@ WALK_TERM_KEYS: tuple[str, ...] = (
     "reward_pace",
     "reward_power",
     "reward_imitation",
-    "reward_torque",
 )
 
 
@@ -82,10 +79,9 @@ def walk_terms(
     clock_rate: float = 1.0,
     power_w: float = 0.0,
     pose_error: float = 0.0,
-    torque_sq: float = 0.0,
 ) -> dict[str, float]:
     """Every term, keyed by :data:`WALK_TERM_KEYS` (``power_w``: the servos' mechanical power Σ|τ·q̇|, W;
-    ``pose_error``: Σ(q − q_ref)² over the joints, rad²; ``torque_sq``: Στ² over the joints, (N·m)²)."""
+    ``pose_error``: Σ(q − q_ref)² over the joints, rad²)."""
     da = action - prev_action
     rates = {
         "reward_tracking": cfg.tracking * math.exp(-(((v - v_target) / cfg.tracking_sigma) ** 2)),
@@ -99,7 +95,6 @@ def walk_terms(
         "reward_pace": -cfg.pace * (clock_rate - 1.0) ** 2,
         "reward_power": -cfg.power * power_w,
         "reward_imitation": cfg.imitation * math.exp(-pose_error / cfg.imitation_sigma**2),
-        "reward_torque": -cfg.torque * torque_sq,
     }
     return {k: v * dt for k, v in rates.items()}
 
