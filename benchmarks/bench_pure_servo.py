@@ -1,17 +1,21 @@
 """How should a pure policy's joint targets drive the servos? The reference gait replayed as targets, open loop, one
-target per control step, in the pure walking task (``configs/walk_pure.yaml``, its training randomization on, no
-pushes), three ways:
+target per control step, in the pure walking task (``configs/walk_pure.yaml``'s task, its training randomization
+on, no pushes, 20-s episodes), four ways (``action.ramp``, ``action.feed_forward``):
 
-- ``held``: the reference's angles one control step ahead, held (the pure action: a position command, zero
-  reference velocity). The Table II PID's D gain then brakes every motion: the joints lag the reference.
+- ``held``: the reference's angles one control step ahead, held with a zero reference velocity (a position
+  command). The Table II PID's D gain then brakes every motion: the joints lag the reference.
 - ``held, led``: the reference's angles mid-step plus ``kd/kp`` times its velocities, held: through the P term this
-  is the velocity feed-forward the spline walk gives the PID. The imitation warm start's labels
-  (:meth:`biped.envs.walk_batch.BatchedCommandWalk.reference_action`).
-- ``ramped``: a ramp to each target over the control step with its slope as the reference velocity (an interface the
-  pure task does not use: the D gain turns target noise divided by the control step into torque).
+  is the velocity feed-forward the spline walk gives the PID.
+- ``ramped, fed forward``: the targets move linearly to the reference's angles one step ahead over the control
+  step, the ramp's slope the servos' reference velocity (``feed_forward: 1``): the D gain turns target noise
+  divided by the control step into torque.
+- ``ramped, led``: the same ramp with a zero reference velocity (``feed_forward: 0``), to the angles one step ahead
+  led by ``kd/kp`` times their velocities: no step in the targets for the PID, the lead through the P term.
 
-For each, at 0, 0.23 and 0.5 m/s and with Gaussian noise of each ``--noise`` (rad) on the targets (a policy's
-exploration): episodes fallen, distance walked and the worst joint RMSE against the reference.
+``held, led`` and ``ramped, led`` are the imitation warm start's labels for their action
+(:meth:`biped.envs.walk_batch.BatchedCommandWalk.reference_action`). For each, at 0, 0.23 and 0.5 m/s and with
+Gaussian noise of each ``--noise`` (rad) on the targets (a policy's exploration): episodes fallen, distance walked
+and the worst joint RMSE against the reference.
 
     .venv/bin/python benchmarks/bench_pure_servo.py [--episodes 3] [--out docs/data/bench_pure_servo.json]
 """
@@ -31,27 +35,30 @@ from biped.io import write_json
 from biped.paths import CONFIG_DIR
 
 SPEEDS = (0.0, 0.23, 0.5)
+EPISODE_S = 20.0
+#: Each way: (action.ramp, action.feed_forward, lead the reference by kd/kp times its velocity, look-ahead in
+#: control steps: 1 = the angles where the step ends, 0.5 = mid-step).
+MODES: dict[str, tuple[bool, float, bool, float]] = {
+    "held": (False, 1.0, False, 1.0),
+    "held, led": (False, 1.0, True, 0.5),
+    "ramped, fed forward": (True, 1.0, False, 1.0),
+    "ramped, led": (True, 0.0, True, 1.0),
+}
 
 
 def replay(env: BipedCommandWalkEnv, mode: str, speed: float, noise: float, seed: int) -> dict[str, Any]:
-    """One 20-s episode of the reference replayed as targets in ``mode`` (module docstring)."""
+    """One episode of the reference replayed as targets in ``mode`` (module docstring)."""
+    _, _, led, ahead = MODES[mode]
     rng = np.random.default_rng(seed)
     env.reset(seed=seed, options={"speed": speed})
-    c, sim, n = env.controller, env.sim, env.frame_skip
-    g, lead, last = c.gait, env.servos.gains.kd / env.servos.gains.kp, len(c.gait.q) - 1
-    x0, errors, fell, target = float(sim.com_pos()[0]), [], False, c.q_home.copy()
+    c, sim = env.controller, env.sim
+    g, last = c.gait, len(c.gait.q) - 1
+    lead = env.servos.gains.kd / env.servos.gains.kp if led else 0.0
+    x0, errors, fell = float(sim.com_pos()[0]), [], False
     for _ in range(env.max_steps):
-        k_next, k_mid = min(c.rk + n, last), min(c.rk + n // 2, last)
-        new = g.q[k_next] if mode != "held, led" else g.q[k_mid] + lead * g.qd[k_mid]
-        new = np.clip(new + rng.normal(0.0, noise, 6), env.q_lower, env.q_upper)
-        if mode == "ramped":
-            ramp = target + np.arange(1, n + 1)[:, None] / n * (new - target)
-            env.servos.track_each(ramp, np.tile((new - target) / env.control_dt, (n, 1)))
-            c.rk += n
-            fell = not env.is_healthy(sim.waist_rpy())
-        else:
-            _, _, fell, _, _ = env.step(((new - c.q_home) / c.bound).astype(np.float32))
-        target = new
+        k = min(c.rk + round(ahead * env.frame_skip), last)
+        new = np.clip(g.q[k] + lead * g.qd[k] + rng.normal(0.0, noise, 6), env.q_lower, env.q_upper)
+        _, _, fell, _, _ = env.step(((new - c.q_home) / c.bound).astype(np.float32))
         errors.append(sim.joint_pos() - g.q[min(c.rk, last)])
         if fell:
             break
@@ -67,11 +74,12 @@ def main() -> None:
     args = parser.parse_args()
     cfg = yaml.safe_load((CONFIG_DIR / "walk_pure.yaml").read_text())
     task = evaluation_task(WalkTaskConfig.model_validate(cfg["env"]["task"]), randomize=True)
-    env = BipedCommandWalkEnv(task=task, episode_duration=cfg["env"]["episode_duration"])
     rows = []
     print("| targets | target noise, rad | command, m/s | fell | distance, m (mean) | worst joint RMSE, rad |")
     print("|---|---|---|---|---|---|")
-    for mode in ("held", "held, led", "ramped"):
+    for mode, (ramp, feed_forward, _, _) in MODES.items():
+        action = task.action.model_copy(update={"ramp": ramp, "feed_forward": feed_forward})
+        env = BipedCommandWalkEnv(task=task.model_copy(update={"action": action}), episode_duration=EPISODE_S)
         for noise in args.noise:
             for speed in SPEEDS:
                 eps = [replay(env, mode, speed, noise, seed) for seed in range(args.episodes)]
