@@ -162,10 +162,12 @@ def test_the_warm_start_fits_the_actor_to_the_reference_and_the_critic_to_the_re
     ("update", "field"),
     [
         ({"algo": "ddpg"}, "warm_start needs algo: ppo"),
-        ({"env": {"task": {"action": {"mode": "residual"}}}}, "env.task.action.mode: pure"),
+        ({"env": {"task": {"action": {"mode": "residual", "ramp": False}}}}, "env.task.action.mode: pure"),
         ({"warm_start": {"steps": 10}}, "warm_start.steps"),
         ({"warm_start": {"noise": 2.0}}, "warm_start.noise"),
         ({"env": {"task": {"reward": {"imitation_sigma": 0.0}}}}, "imitation_sigma"),
+        ({"env": {"task": {"action": {"feed_forward": 1.5}}}}, "feed_forward"),
+        ({"env": {"task": {"action": {"mode": "residual", "ramp": True}}}}, "ramp needs"),
     ],
 )
 def test_a_bad_warm_start_is_one_line_and_writes_nothing(
