@@ -6,7 +6,8 @@ within 10 % of the command (0.03 m/s at 0), and 89 of 100 fresh 2-N·s pushes su
 one episode at each speed and the first eight of those pushes, with the bounds set before they were run: no fall
 and the speed bound at each speed, at least 6 of the 8 pushes survived (89 % gives 7.1 on average; 5 or fewer has
 a chance of about 4 %, and the seeds are fixed, so the test gives the same answer every run). The pure policy
-(docs/pure.md): one episode at each speed, no fall and the same speed bounds.
+(docs/pure.md, 121 of 200 pushes): one episode at each speed, no fall and the same speed bounds, and at least 3 of
+the 8 pushes (60.5 % gives 4.8 on average; 2 or fewer has a chance of about 5 %).
 """
 
 from __future__ import annotations
@@ -31,8 +32,9 @@ def test_the_shipped_policy_walks_at_its_commands(model: Path, speed: float, tol
     assert summary["gait"]["walking_speed_mps"] == pytest.approx(speed, abs=tolerance)
 
 
-def test_the_shipped_policy_survives_the_documented_share_of_pushes() -> None:
-    summary, episodes, _ = evaluate(WALK, episodes=8, seed=PUSH_SEED, film_first=False, speed=0.2308, push=2.0)
+@pytest.mark.parametrize(("model", "at_least"), [(WALK, 6), (WALK_PURE, 3)], ids=["hybrid", "pure"])
+def test_the_shipped_policy_survives_the_documented_share_of_pushes(model: Path, at_least: int) -> None:
+    summary, episodes, _ = evaluate(model, episodes=8, seed=PUSH_SEED, film_first=False, speed=0.2308, push=2.0)
     assert all(len(e.metrics["pushes"]) == 1 and abs(e.metrics["pushes"][0][1]) == 2.0 for e in episodes)
     survived = round(8 * (1.0 - summary["fall_rate"]))
-    assert survived >= 6
+    assert survived >= at_least
