@@ -58,6 +58,23 @@ def ramp_targets(
     return q, qd
 
 
+def advance_clock(
+    rk: int | NDArray[np.int64], rf: float | NDArray[np.float64], rates: NDArray[np.float64]
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
+    """The reference gait's clock over one control step, at ``rates`` ``(..., frame_skip)`` samples per physics
+    step from the sample ``rk`` plus the fraction ``rf`` (``(...)`` each): the sample ``k`` and the fraction at the
+    start of every physics step, ``(..., frame_skip)`` each, and the clock after the step (``rk``, ``rf``). With
+    rate 1 the fractions stay exactly 0 (no interpolation). One function for the single env and the batch."""
+    steps = np.cumsum(rates, axis=-1)  # sequential sums, the same order for every caller
+    rf = np.asarray(rf)
+    pos = rf[..., None] + np.concatenate([np.zeros_like(steps[..., :1]), steps[..., :-1]], axis=-1)
+    whole = np.floor(pos)
+    end = rf + steps[..., -1]
+    k: NDArray[np.int64] = np.asarray(rk)[..., None] + whole.astype(np.int64)
+    rk_next: NDArray[np.int64] = np.asarray(rk) + np.floor(end).astype(np.int64)
+    return k, pos - whole, rk_next, end - np.floor(end)
+
+
 @dataclass(frozen=True)
 class Readings:
     """One sample of the robot's sensors, joint arrays in ``JOINT_NAMES`` order."""
@@ -156,18 +173,14 @@ class HybridController:
             return offsets, np.zeros((n, names.N_JOINTS))
         rates = np.full(n, rate)
         rates[:d] = self.rate
-        # reference time at the start of each physics step; with rate 1 these are exact integers (no interpolation)
-        steps = np.cumsum(rates)  # sequential sums (the batched task sums in the same order)
-        pos = self.rf + np.concatenate(([0.0], steps[:-1]))
-        whole = np.floor(pos)
-        frac = (pos - whole)[:, None]
+        k, f, rk, rf = advance_clock(self.rk, self.rf, rates)
+        frac = f[:, None]
         last = len(g.q) - 1
-        k0 = np.minimum(self.rk + whole.astype(int), last)
+        k0 = np.minimum(k, last)
         k1 = np.minimum(k0 + 1, last)
         q = g.q[k0] + frac * (g.q[k1] - g.q[k0])
         qd = rates[:, None] * (g.qd[k0] + frac * (g.qd[k1] - g.qd[k0]))
-        end = self.rf + float(steps[-1])
-        self.rk, self.rf = self.rk + math.floor(end), end - math.floor(end)
+        self.rk, self.rf = int(rk), float(rf)
         self.rate = rate
         return np.minimum(np.maximum(q + offsets, self.q_lower), self.q_upper), qd
 

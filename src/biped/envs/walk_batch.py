@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from biped.control.hybrid import OBS_SCALE, SENSOR_BLOCKS, ramp_targets
+from biped.control.hybrid import OBS_SCALE, SENSOR_BLOCKS, advance_clock, ramp_targets
 from biped.envs.command_walk import BipedCommandWalkEnv
 from biped.envs.walk_rewards import WALK_TERM_KEYS
 from biped.errors import ConfigError
@@ -232,20 +232,17 @@ class BatchedCommandWalk(VecEnv):
         timing = self.ctrl_cfg.timing
         rate = 1.0 + timing * a[:, names.N_JOINTS] if timing > 0 else np.ones(n)
         rates = np.where(held, self.rate[:, None], rate[:, None])
-        steps = np.cumsum(rates, axis=1)
-        pos = self.rf[:, None] + np.concatenate([np.zeros((n, 1)), steps[:, :-1]], axis=1)
-        whole = np.floor(pos)
-        frac = (pos - whole)[:, :, None]
+        k, f, rk, rf = advance_clock(self.rk, self.rf, rates)
+        frac = f[:, :, None]
         last = self.Q.shape[1] - 1
-        k0 = np.minimum(self.rk[:, None] + whole.astype(np.int64), last)
+        k0 = np.minimum(k, last)
         k1 = np.minimum(k0 + 1, last)
         lvl = self.level[:, None]
         q0, q1 = self.Q[lvl, k0], self.Q[lvl, k1]
         qd0, qd1 = self.QD[lvl, k0], self.QD[lvl, k1]
         q = q0 + frac * (q1 - q0)
         qd = rates[:, :, None] * (qd0 + frac * (qd1 - qd0))
-        end = self.rf + steps[:, -1]
-        self.rk, self.rf = self.rk + np.floor(end).astype(np.int64), end - np.floor(end)
+        self.rk, self.rf = rk, rf
         self.rate = rate
         return np.minimum(np.maximum(q + offsets, self.q_lower), self.q_upper), qd
 
