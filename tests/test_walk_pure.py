@@ -96,40 +96,29 @@ def _batch(n: int = 4, top: float = 0.5, **task: Any) -> BatchedCommandWalk:
     return BatchedCommandWalk({"task": t, "episode_duration": SHORT}, n, nthread=1)
 
 
-def test_the_reference_action_leads_the_reference_and_walks_it() -> None:
-    """The reference action's held targets are the reference's angles mid-step led by kd/kp times its velocities
-    (the spline walk's velocity feed-forward through the PID's P term): open loop, the robot walks the reference's
+@pytest.mark.parametrize(
+    ("ramp", "ahead", "led"),
+    [({}, 0.5, True), ({"ramp": True, "feed_forward": 0.0}, 1.0, True), ({"ramp": True}, 1.0, False)],
+    ids=["held", "ramped_led", "ramped_fed_forward"],
+)
+def test_the_reference_action_leads_the_reference_and_walks_it(ramp: dict[str, Any], ahead: float, led: bool) -> None:
+    """The reference action's targets are the reference's angles mid-step (held) or where the ramp ends (ramped),
+    led by kd/kp times its velocities unless the ramp feeds its slope forward (the spline walk's velocity
+    feed-forward through the PID's P term, or through its D term): open loop, the robot walks the reference's
     way, its joints near the reference's (up to the spline walk's speed: faster, the led targets leave the joints'
     range and the policy has to learn more)."""
-    batch = _batch(top=V0)
+    batch = _batch(top=V0, action={**PURE, **ramp})
     batch.seed(0)
     batch.reset()
     gains = batch.template.servos.gains
+    lead = gains.kd / gains.kp if led else 0.0
     worst = 0.0
     for _ in range(150):
         a = batch.reference_action()
-        k = batch.rk + batch.frame_skip // 2
-        led = batch.Q[batch.level, k] + gains.kd / gains.kp * batch.QD[batch.level, k]
-        inside = np.abs((led - batch.q_home) / batch.bound) < 1.0
-        np.testing.assert_allclose((batch.q_home + a * batch.bound)[inside], led[inside], atol=1e-12)
-        _, _, done, infos = batch.step(a.astype(np.float32))
-        assert not done.any() and not any(i["fell"] for i in infos)
-        e = batch.sim.joint_pos() - batch.Q[batch.level, batch.rk]
-        worst = max(worst, float(np.abs(e).max()))
-    assert worst < 0.07  # rad
-
-
-def test_the_ramped_reference_action_ends_on_the_reference_and_walks_it() -> None:
-    """Ramped targets carry their velocity: the reference action is the reference's angles where the ramp ends."""
-    batch = _batch(top=V0, action={**PURE, "ramp": True})
-    batch.seed(0)
-    batch.reset()
-    worst = 0.0
-    for _ in range(150):
-        a = batch.reference_action()
-        end = batch.Q[batch.level, batch.rk + batch.frame_skip]
-        inside = np.abs((end - batch.q_home) / batch.bound) < 1.0
-        np.testing.assert_allclose((batch.q_home + a * batch.bound)[inside], end[inside], atol=1e-12)
+        k = batch.rk + round(ahead * batch.frame_skip)
+        target = batch.Q[batch.level, k] + lead * batch.QD[batch.level, k]
+        inside = np.abs((target - batch.q_home) / batch.bound) < 1.0
+        np.testing.assert_allclose((batch.q_home + a * batch.bound)[inside], target[inside], atol=1e-12)
         _, _, done, infos = batch.step(a.astype(np.float32))
         assert not done.any() and not any(i["fell"] for i in infos)
         e = batch.sim.joint_pos() - batch.Q[batch.level, batch.rk]
