@@ -146,12 +146,17 @@ def main() -> None:
         a, b, c, p, s = r["speed_0.23"], r["speed_0.5"], r["speed_0"], r["push_2"], r["spline_0.23"]
         falls = "/".join(str(round(x["fall_rate"] * x["episodes"])) for x in (a, b, c))
         print(
-            f"| {r['seed']} | {r['timesteps']} | {r['wall_s'] / 60:.1f} | {falls} | {a['walking_speed_mps']:.3f} | "
-            f"{a['stride_mean_m']:.3f} ± {a['stride_std_m']:.3f} | {b['walking_speed_mps']:.3f} | "
-            f"{c['walking_speed_mps']:.3f} | {a['cost_of_transport']:.3f} ({s['cost_of_transport']:.3f}) | "
+            f"| {r['seed']} | {r['timesteps']} | {r['wall_s'] / 60:.1f} | {falls} | {_f(a['walking_speed_mps'])} | "
+            f"{_f(a['stride_mean_m'])} ± {_f(a['stride_std_m'])} | {_f(b['walking_speed_mps'])} | "
+            f"{_f(c['walking_speed_mps'])} | {_f(a['cost_of_transport'])} ({_f(s['cost_of_transport'])}) | "
             f"{round((1 - p['fall_rate']) * p['episodes'])} of {p['episodes']} |"
         )
     print(f"wrote {args.out}")
+
+
+def _f(value: float | None) -> str:
+    """A figure of the table, or a dash where the evaluation has none (no step taken: no stride, no speed)."""
+    return "-" if value is None else f"{value:.3f}"
 
 
 def _machine() -> dict[str, Any]:
