@@ -9,6 +9,8 @@ import pytest
 import yaml
 
 from biped.cli.main import main
+from biped.paths import CONFIG_DIR
+from biped.rl.config import load_train_config
 
 TINY_YAML = """\
 algo: ddpg
@@ -112,6 +114,41 @@ def test_malformed_config_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixt
         assert not (tmp_path / "run").exists()
     code, _, err = run_cli(["train", "--config", str(tmp_path / "missing.yaml"), "--out", "x"], capsys)
     assert_one_line_error(code, err, "no such file")
+
+
+def test_a_config_states_only_what_it_changes_from_its_base(tmp_path: Path) -> None:
+    """``base:``: the base file is read first (relative to the config's folder, chains allowed), mappings merge key
+    by key, lists and null replace; the shipped variants load to what they state."""
+    (tmp_path / "a.yaml").write_text(TINY_YAML)
+    (tmp_path / "b.yaml").write_text("base: a.yaml\nhyper: {net_arch: [8], tau: 0.01}\nenv: {friction_low: 0.3}\n")
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    (sub / "c.yaml").write_text("base: ../b.yaml\ntimesteps: 100\n")
+    cfg = load_train_config(sub / "c.yaml")
+    assert cfg.timesteps == 100 and cfg.hyper.net_arch == [8] and cfg.hyper.tau == 0.01
+    assert cfg.hyper.buffer_size == 1000 and cfg.hyper.learning_starts == 50  # kept from a.yaml
+    assert cfg.env.episode_duration == 1.0 and cfg.env.friction_low == 0.3
+    pure, ddpg = (load_train_config(CONFIG_DIR / f"{n}.yaml") for n in ("walk_pure", "walk_pure_ddpg"))
+    assert ddpg.algo == "ddpg" and ddpg.warm_start is None and ddpg.hyper.net_arch == [256, 128]
+    assert ddpg.env == pure.env and ddpg.eval_episodes == pure.eval_episodes  # the same task, stated once
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("base: self.yaml\n", "already in this file's chain of bases"),
+        ("base: nope.yaml\n", "base: nope.yaml: no such file"),
+        ("base: [a.yaml]\n", "base = ['a.yaml']: must be a config's file name"),
+        ("base: list.yaml\n", "expected a mapping at the top level"),
+    ],
+)
+def test_a_bad_base_is_one_line(text: str, needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = tmp_path / "self.yaml"
+    cfg.write_text(text)
+    (tmp_path / "list.yaml").write_text("- 1\n")
+    code, _, err = run_cli(["train", "--config", str(cfg), "--out", str(tmp_path / "run")], capsys)
+    assert_one_line_error(code, err, needle)
+    assert not (tmp_path / "run").exists()
 
 
 def test_existing_run_folder_is_not_overwritten(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -58,9 +58,41 @@ def read_yaml(path: str | Path) -> Any:
         raise ConfigError(f"{p}:{where} is not valid YAML") from None
 
 
+def merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``over`` laid on ``base``: mappings merged key by key, every other value (a list, a number, null) replaced."""
+    out = dict(base)
+    for key, value in over.items():
+        old = out.get(key)
+        out[key] = merge(old, value) if isinstance(value, dict) and isinstance(old, dict) else value
+    return out
+
+
+def read_config(path: str | Path, _seen: tuple[Path, ...] = ()) -> Any:
+    """A config file's mapping, with its ``base:`` (another config's file name, relative to this file's folder)
+    read first and this file laid on it (:func:`merge`): a config states only what it changes."""
+    p = Path(path)
+    data = read_yaml(p)
+    if not isinstance(data, dict) or "base" not in data:
+        return data
+    base = data.pop("base")
+    if not isinstance(base, str) or not base.strip():
+        raise ConfigError(f"{p}: base = {base!r}: must be a config's file name, relative to this file's folder")
+    parent_path = (p.parent / base).resolve()
+    seen = (*_seen, p.resolve())
+    if parent_path in seen:
+        chain = " -> ".join(s.name for s in (*seen, parent_path))
+        raise ConfigError(f"{p}: base: {base} is already in this file's chain of bases ({chain})")
+    if not parent_path.is_file():
+        raise ConfigError(f"{p}: base: {base}: no such file (a path relative to {p.parent})")
+    parent = read_config(parent_path, seen)
+    if not isinstance(parent, dict):
+        raise ConfigError(f"{p}: base: {base}: expected a mapping at the top level")
+    return merge(parent, data)
+
+
 def load_yaml(model: type[M], path: str | Path) -> M:
-    """Read ``path`` and validate it into ``model``."""
-    data = read_yaml(path)
+    """Read ``path`` (with its ``base:`` chain, :func:`read_config`) and validate it into ``model``."""
+    data = read_config(path)
     if data is not None and not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level")
     return validate(model, data, str(path))
