@@ -7,6 +7,9 @@ base: walk_pure.yaml           # its task, envs, validation and checkpoints; wha
 algo: ddpg
 timesteps: 1000000
 warm_start: null               # PPO's (docs/pure.md): the paper's DDPG learns from scratch
+env:
+  task:
+    command: {levels: 11}        # the command levels its figures in docs/pure.md were measured with
 hyper:
   learning_rate: 0.001
   gamma: 0.99
