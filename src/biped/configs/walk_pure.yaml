@@ -6,7 +6,7 @@ algo: ppo
 backend: sbx
 n_envs: 16
 vec_env: batch                # the envs as one MuJoCo batch on every core (biped.envs.walk_batch)
-timesteps: 2500000
+timesteps: 3500000              # PPO's, after the warm start's 200,000: the fast walk is learned last
 seed: 0
 env:
   mount: planar
@@ -21,7 +21,7 @@ env:
     # standing pose (hip, knee, ankle); each new target reached along a ramp over the control step, no step for the
     # PID (docs/pure.md "How the targets drive the servos")
     observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock]
-    reward: {tracking: 2.0, tracking_sigma: 0.1, imitation: 2.0, imitation_sigma: 0.5, alive: 0.5, lateral: 10.0,
+    reward: {tracking: 2.0, tracking_sigma: 0.15, imitation: 2.0, imitation_sigma: 0.5, alive: 0.5, lateral: 10.0,
              vertical: 2.0, orientation: 2.0, pitch: 1.0, roll: 1.0, yaw: 1.0, vertical_accel: 0.005, control: 0.0,
              action_rate: 0.02, power: 0.06}
     randomization:

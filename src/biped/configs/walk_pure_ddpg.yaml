@@ -9,7 +9,8 @@ timesteps: 1000000
 warm_start: null               # PPO's (docs/pure.md): the paper's DDPG learns from scratch
 env:
   task:
-    command: {levels: 11}        # the command levels its figures in docs/pure.md were measured with
+    command: {levels: 11}        # the command levels and the tracking width its figures in docs/pure.md were
+    reward: {tracking_sigma: 0.1}   # measured with
 hyper:
   learning_rate: 0.001
   gamma: 0.99
