@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
+from biped.configio import merge
 from biped.control.hybrid import HybridController
 from biped.envs.walk_batch import BatchedCommandWalk
 from biped.envs.walk_config import ACTOR_OBSERVATIONS, ActionConfig, WalkTaskConfig
@@ -162,22 +163,13 @@ def test_the_warm_start_fits_the_actor_to_the_reference_and_the_critic_to_the_re
 def test_a_bad_warm_start_is_one_line_and_writes_nothing(
     tmp_path: Path, update: dict[str, Any], field: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    cfg = yaml.safe_load((CONFIG_DIR / "walk_pure.yaml").read_text())
-    _merge(cfg, update)
+    cfg = merge(yaml.safe_load((CONFIG_DIR / "walk_pure.yaml").read_text()), update)
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(cfg))
     out = tmp_path / "run"
     code, _, err = run_cli(["train", "--config", str(path), "--out", str(out)], capsys)
     assert_one_line_error(code, err, field)
     assert not out.exists()
-
-
-def _merge(into: dict[str, Any], update: dict[str, Any]) -> None:
-    for k, v in update.items():
-        if isinstance(v, dict) and isinstance(into.get(k), dict):
-            _merge(into[k], v)
-        else:
-            into[k] = v
 
 
 def test_action_mode_pure_has_no_clock_pacing() -> None:
