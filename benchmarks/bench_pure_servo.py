@@ -27,12 +27,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from biped.envs.command_walk import BipedCommandWalkEnv
-from biped.envs.walk_config import WalkTaskConfig, evaluation_task
+from biped.envs.walk_config import evaluation_task
 from biped.io import write_json
 from biped.paths import CONFIG_DIR
+from biped.rl.config import load_train_config
 
 SPEEDS = (0.0, 0.23, 0.5)
 EPISODE_S = 20.0
@@ -72,8 +72,9 @@ def main() -> None:
     parser.add_argument("--noise", type=float, nargs="+", default=[0.0, 0.01, 0.03])
     parser.add_argument("--out", type=Path, default=Path("docs/data/bench_pure_servo.json"))
     args = parser.parse_args()
-    cfg = yaml.safe_load((CONFIG_DIR / "walk_pure.yaml").read_text())
-    task = evaluation_task(WalkTaskConfig.model_validate(cfg["env"]["task"]), randomize=True)
+    pure = load_train_config(CONFIG_DIR / "walk_pure.yaml").env.task
+    assert pure is not None, "configs/walk_pure.yaml has a walking task"
+    task = evaluation_task(pure, randomize=True)
     rows = []
     print("| targets | target noise, rad | command, m/s | fell | distance, m (mean) | worst joint RMSE, rad |")
     print("|---|---|---|---|---|---|")

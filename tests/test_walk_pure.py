@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from biped.configio import merge
+from biped.configio import merge, read_config
 from biped.control.hybrid import HybridController
 from biped.envs.walk_batch import BatchedCommandWalk
 from biped.envs.walk_config import ACTOR_OBSERVATIONS, ActionConfig, WalkTaskConfig
@@ -163,7 +163,7 @@ def test_the_warm_start_fits_the_actor_to_the_reference_and_the_critic_to_the_re
 def test_a_bad_warm_start_is_one_line_and_writes_nothing(
     tmp_path: Path, update: dict[str, Any], field: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    cfg = merge(yaml.safe_load((CONFIG_DIR / "walk_pure.yaml").read_text()), update)
+    cfg = merge(read_config(CONFIG_DIR / "walk_pure.yaml"), update)
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(cfg))
     out = tmp_path / "run"
