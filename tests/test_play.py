@@ -39,6 +39,7 @@ from biped.play.live import (
 )
 from biped.play.viewer import KEYS, KeyQueue, run_viewer
 from biped.rl.evaluate import ZeroResidual
+from test_cli_rl import assert_one_line_error, run_cli
 
 #: A small walking task: three command levels (0.2, the reference gait's 0.23, 0.3 m/s), 10 s walks.
 SMALL_TASK = {"command": {"low": 0.2, "high": 0.3, "levels": 3}}
@@ -365,25 +366,38 @@ def test_load_player_refuses_what_is_not_a_walking_policy(tmp_path: Path) -> Non
         (["MODELS/ddpg_paper.zip"], "not a walking-task policy"),
         (["NOTES"], "not a Stable-Baselines3 model zip"),
         (["--speed", "0.7"], "outside this policy's command range [0, 0.5] m/s"),
-        (["--speed", "2"], "--speed must be in [0.0, 1.0]"),
         (["spline", "--push", "-1"], "--push must be in"),
     ],
 )
-def test_cli_bad_input_one_line_exit_2(tmp_path: Path, args: list[str], needle: str) -> None:
+def test_cli_bad_input_one_line_exit_2(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], args: list[str], needle: str
+) -> None:
+    monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "egl"))  # `biped play` sets it for its window
     notes = tmp_path / "notes.txt"
     notes.write_text("hello\n")
     args = [a.replace("MODELS", str(MODELS_DIR)).replace("NOTES", str(notes)) for a in args]
-    assert needle in _one_line_exit_2(_play(*args))
+    code, _, err = run_cli(["play", *args], capsys)
+    assert_one_line_error(code, err, needle)
+
+
+def test_the_play_command_of_the_installed_package_refuses_bad_input() -> None:
+    """The same check through ``python -m biped.cli.main``, in a process of its own."""
+    assert "--speed must be in [0.0, 1.0]" in _one_line_exit_2(_play("--speed", "2"))
 
 
 @pytest.mark.parametrize("display", [None, ":4077"])
-def test_cli_without_a_display_says_so_and_names_video(display: str | None) -> None:
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    if display is not None:
-        env["DISPLAY"] = display
-    line = _one_line_exit_2(_play("spline", env=env))
-    assert ("$DISPLAY is not set" if display is None else f"on display {display}") in line
-    assert "biped eval MODEL --video" in line
+def test_cli_without_a_display_says_so_and_names_video(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], display: str | None
+) -> None:
+    monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "egl"))
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    if display is None:
+        monkeypatch.delenv("DISPLAY", raising=False)
+    else:
+        monkeypatch.setenv("DISPLAY", display)
+    code, _, err = run_cli(["play", "spline"], capsys)
+    assert_one_line_error(code, err, "$DISPLAY is not set" if display is None else f"on display {display}")
+    assert "biped eval MODEL --video" in err
 
 
 # ---------------------------------------------------------------------------------------------- a real window
