@@ -6,7 +6,7 @@ algo: ppo
 backend: sbx
 n_envs: 16
 vec_env: batch                # the envs as one MuJoCo batch on every core (biped.envs.walk_batch)
-timesteps: 2500000
+timesteps: 3500000              # PPO's, after the warm start's 200,000: the fast walk is learned last
 seed: 0
 env:
   mount: planar
@@ -14,13 +14,16 @@ env:
   friction_high: 1.0
   episode_duration: 10.0         # s: one push per walk, each tried again (recovery) from the state before it
   task:
-    command: {low: 0.0, high: 0.5, levels: 11}     # m/s, one reference gait per level; 0.23 = configs/gait.yaml
-    fast_gait: {speed: 0.5, period: 1.2, hip_height_ratio: 0.875, double_support_fraction: 0.1, start_duration: 1.5}
+    command: {low: 0.0, high: 0.5, levels: 6}      # m/s, one reference gait per level (0, 0.1, 0.23, 0.3, 0.4, 0.5);
+    # 0.23 = configs/gait.yaml. Six levels, not eleven: the fast walk gets a sixth of the episodes (docs/pure.md)
+    fast_gait: {speed: 0.5, period: 0.8, hip_height_ratio: 0.875, double_support_fraction: 0.1, start_duration: 1.5}
+    # 0.8-s steps at 0.5 m/s (0.4-m strides): the reference the servos can follow there (at 1.2 s, 0.6-m strides, the
+    # replayed reference falls; docs/pure.md)
     action: {mode: pure, bound: [1.2, 1.0, 1.2], ramp: true, feed_forward: 0.0}   # rad at |a| = 1 about the
     # standing pose (hip, knee, ankle); each new target reached along a ramp over the control step, no step for the
     # PID (docs/pure.md "How the targets drive the servos")
     observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock]
-    reward: {tracking: 2.0, tracking_sigma: 0.1, imitation: 2.0, imitation_sigma: 0.5, alive: 0.5, lateral: 10.0,
+    reward: {tracking: 2.0, tracking_sigma: 0.15, imitation: 2.0, imitation_sigma: 0.5, alive: 0.5, lateral: 10.0,
              vertical: 2.0, orientation: 2.0, pitch: 1.0, roll: 1.0, yaw: 1.0, vertical_accel: 0.005, control: 0.0,
              action_rate: 0.02, power: 0.06}
     randomization:
@@ -37,7 +40,7 @@ hyper:
   batch_size: 512                # PPO minibatch
   net_arch: [128, 128]
   activation: tanh
-  ppo: {n_steps: 128, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
+  ppo: {n_steps: 512, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
         max_grad_norm: 1.0, log_std_init: -3.0, target_kl: 0.02}
 warm_start: {steps: 200000, noise: 0.05, epochs: 10, learning_rate: 0.001, batch_size: 512}
 checkpoint_freq: 100000

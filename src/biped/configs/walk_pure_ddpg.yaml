@@ -7,6 +7,11 @@ base: walk_pure.yaml           # its task, envs, validation and checkpoints; wha
 algo: ddpg
 timesteps: 1000000
 warm_start: null               # PPO's (docs/pure.md): the paper's DDPG learns from scratch
+env:
+  task:
+    command: {levels: 11}        # the command levels, fast gait and tracking width its figures in docs/pure.md
+    fast_gait: {period: 1.2}     # were measured with
+    reward: {tracking_sigma: 0.1}
 hyper:
   learning_rate: 0.001
   gamma: 0.99
