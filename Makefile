@@ -71,7 +71,10 @@ typecheck: install
 pytest: install
 	$(BIN)/pytest
 
-test: lint typecheck pytest
+# mypy beside pytest: the tests' first minutes (the ROS and Ray modules) keep pace with the wall clock and leave a
+# core to spare; either one failing fails the target.
+test: lint
+	@$(MAKE) --no-print-directory -j2 typecheck pytest
 
 bench: install
 	$(BIN)/python benchmarks/bench_batch.py
