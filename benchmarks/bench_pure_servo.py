@@ -17,7 +17,8 @@ on, no pushes, 20-s episodes), four ways (``action.ramp``, ``action.feed_forward
 Gaussian noise of each ``--noise`` (rad) on the targets (a policy's exploration): episodes fallen, distance walked
 and the worst joint RMSE against the reference.
 
-    .venv/bin/python benchmarks/bench_pure_servo.py [--episodes 3] [--out docs/data/bench_pure_servo.json]
+    .venv/bin/python benchmarks/bench_pure_servo.py [--episodes 3] [--config configs/walk_pure.yaml]
+        [--out docs/data/bench_pure_servo.json]
 """
 
 from __future__ import annotations
@@ -70,10 +71,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--noise", type=float, nargs="+", default=[0.0, 0.01, 0.03])
+    parser.add_argument("--config", type=Path, default=CONFIG_DIR / "walk_pure.yaml", help="a pure-task config")
     parser.add_argument("--out", type=Path, default=Path("docs/data/bench_pure_servo.json"))
     args = parser.parse_args()
-    pure = load_train_config(CONFIG_DIR / "walk_pure.yaml").env.task
-    assert pure is not None, "configs/walk_pure.yaml has a walking task"
+    pure = load_train_config(args.config).env.task
+    if pure is None or pure.action.mode != "pure":
+        parser.error(f"--config {args.config} is not a pure walking task")
     task = evaluation_task(pure, randomize=True)
     rows = []
     print("| targets | target noise, rad | command, m/s | fell | distance, m (mean) | worst joint RMSE, rad |")
@@ -99,7 +102,11 @@ def main() -> None:
                     f"{row['distance_m']:.2f} | {row['worst_rmse_rad']:.3f} |",
                     flush=True,
                 )
-    write_json(args.out, {"config": "configs/walk_pure.yaml", "randomized": True, "rows": rows})
+    shipped = args.config.resolve().parent == CONFIG_DIR.resolve()
+    write_json(
+        args.out,
+        {"config": f"configs/{args.config.name}" if shipped else str(args.config), "randomized": True, "rows": rows},
+    )
     print(f"wrote {args.out}")
 
 
