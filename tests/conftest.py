@@ -14,7 +14,7 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 # One XLA compilation cache for the whole test session: both pytest workers and every process they start (CLI
-# runs, Ray trials) compile SBX's same small networks again and again, about half of a short training test's time.
+# runs, Ray trials) compile SBX's same small networks again and again: a third to a half of a short training test.
 # A cached executable is the one XLA would compile (the key is the program, the JAX version and the flags), so the
 # weights and every assertion are unchanged; the cache lives beside pytest's own and speeds the next session too.
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax"))
