@@ -32,6 +32,9 @@ BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 #: worker at a time (its module fixtures built once); the modules that start the same kind of thing share a group,
 #: so they never run beside each other, and these groups go first, since they take the longest.
 WALL_CLOCK_GROUPS = {"test_ros_node": "ros", "test_ros_policy": "ros", "test_sweep": "ray"}
+#: The longest of the other modules (half a minute to a minute each here), handed out next: a long module last would
+#: keep one worker busy while the other has nothing left (it cost about a minute at the end of ``make test``).
+LONG_MODULES = ("test_rl", "test_shipped", "test_walk_task", "test_walk_batch")
 
 
 @pytest.hookimpl(tryfirst=True)
@@ -39,7 +42,11 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         module = item.path.stem
         item.add_marker(pytest.mark.xdist_group(WALL_CLOCK_GROUPS.get(module, module)))
-    items.sort(key=lambda item: item.path.stem not in WALL_CLOCK_GROUPS)  # stable: the rest keep their order
+
+    def rank(item: pytest.Item) -> int:
+        return 0 if item.path.stem in WALL_CLOCK_GROUPS else 1 if item.path.stem in LONG_MODULES else 2
+
+    items.sort(key=rank)  # stable: the rest keep their order
 
 
 @pytest.fixture(scope="session")
