@@ -24,15 +24,16 @@ and the worst joint RMSE against the reference.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
 from biped.envs.command_walk import BipedCommandWalkEnv
 from biped.envs.walk_config import evaluation_task
+from biped.errors import BipedError
 from biped.io import write_json
-from biped.paths import CONFIG_DIR
 from biped.rl.config import load_train_config
 
 SPEEDS = (0.0, 0.23, 0.5)
@@ -67,16 +68,24 @@ def replay(env: BipedCommandWalkEnv, mode: str, speed: float, noise: float, seed
     return {"fell": bool(fell), "distance_m": float(sim.com_pos()[0]) - x0, "worst_rmse_rad": float(rmse.max())}
 
 
+def _bad_config(config: Path, problem: str) -> NoReturn:
+    print(f"bench_pure_servo.py: error: --config {config}: {problem}", file=sys.stderr)
+    sys.exit(2)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--noise", type=float, nargs="+", default=[0.0, 0.01, 0.03])
-    parser.add_argument("--config", type=Path, default=CONFIG_DIR / "walk_pure.yaml", help="a pure-task config")
+    parser.add_argument("--config", type=Path, default=Path("configs/walk_pure.yaml"), help="a pure-task config")
     parser.add_argument("--out", type=Path, default=Path("docs/data/bench_pure_servo.json"))
     args = parser.parse_args()
-    pure = load_train_config(args.config).env.task
+    try:
+        pure = load_train_config(args.config).env.task
+    except BipedError as err:
+        _bad_config(args.config, str(err))
     if pure is None or pure.action.mode != "pure":
-        parser.error(f"--config {args.config} is not a pure walking task")
+        _bad_config(args.config, "not a pure walking task")
     task = evaluation_task(pure, randomize=True)
     rows = []
     print("| targets | target noise, rad | command, m/s | fell | distance, m (mean) | worst joint RMSE, rad |")
@@ -102,11 +111,7 @@ def main() -> None:
                     f"{row['distance_m']:.2f} | {row['worst_rmse_rad']:.3f} |",
                     flush=True,
                 )
-    shipped = args.config.resolve().parent == CONFIG_DIR.resolve()
-    write_json(
-        args.out,
-        {"config": f"configs/{args.config.name}" if shipped else str(args.config), "randomized": True, "rows": rows},
-    )
+    write_json(args.out, {"config": str(args.config), "randomized": True, "rows": rows})
     print(f"wrote {args.out}")
 
 
