@@ -329,13 +329,12 @@ def test_viewer_reset_of_the_data_restarts_the_walk(env: BipedCommandWalkEnv) ->
 
 
 # ---------------------------------------------------------------------------------------------- the command
-def _play(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+def _play(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "biped.cli.main", "play", *args],
         capture_output=True,
         text=True,
         timeout=120,
-        env=env,
     )
 
 

@@ -28,11 +28,10 @@ PUSH_SEED = 5_000_000  # the docs' fresh push seeds
 @pytest.mark.parametrize(
     ("model", "speed", "tolerance"),
     [
-        *[(m, v, tol) for m in (WALK, WALK_PURE) for v, tol in ((0.2308, 0.1 * 0.2308), (0.5, 0.05))],
-        (WALK, 0.0, 0.03),
-        (WALK_PURE, 0.0, 0.05),  # its documented drift, 0.036 m/s, misses the 0.03 target
+        pytest.param(model, speed, tolerance, id=f"{name}-{speed:g}")
+        for name, model, stand in (("hybrid", WALK, 0.03), ("pure", WALK_PURE, 0.05))  # pure: its documented
+        for speed, tolerance in ((0.2308, 0.1 * 0.2308), (0.5, 0.05), (0.0, stand))  # drift, 0.036 m/s, misses 0.03
     ],
-    ids=["hybrid-0.23", "hybrid-0.5", "pure-0.23", "pure-0.5", "hybrid-0", "pure-0"],
 )
 def test_the_shipped_policy_walks_at_its_commands(model: Path, speed: float, tolerance: float) -> None:
     summary, _, _ = evaluate(model, episodes=1, seed=EVAL_SEED, film_first=False, speed=speed)
