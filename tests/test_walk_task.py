@@ -499,6 +499,8 @@ def _fine_tune_starts_from_the_weights(tmp_path: Path, source: Path, capsys: pyt
         ({"observation": ["joint_pos", "lidar"]}, "unknown observation 'lidar'"),
         ({"randomization": {"incline": {"low": -20.0, "high": 5.0}}}, "incline must lie in [-15, 15] degrees"),
         ({"randomization": {"payload": {"low": -1.0, "high": 1.0}}}, "payload must lie in [0, 5] kg"),
+        ({"randomization": {"push": {"impulse": {"low": 1.0, "high": 100.0}}}}, "impulse must lie in [0, 20] N·s"),
+        ({"randomization": {"push": {"impulse": {"low": -1.0, "high": 1.0}}}}, "impulse must lie in [0, 20] N·s"),
     ],
 )
 def test_bad_walking_config_is_one_line_and_exit_2(

@@ -136,6 +136,10 @@ class NoiseConfig(StrictModel):
     imu_accel: NonNeg = 0.3  # m/s²
 
 
+#: The strongest push a config may draw, N·s: a velocity change of 5 m/s on the 3.9-kg robot, far past any recovery.
+MAX_PUSH_IMPULSE = 20.0
+
+
 class PushConfig(StrictModel):
     """Horizontal pushes on the waist: ``per_episode`` of them at uniformly random times of the walking phase, each
     ``duration`` s long with an impulse drawn from ``impulse`` (N·s), forward or backward with equal chance."""
@@ -147,8 +151,8 @@ class PushConfig(StrictModel):
     @field_validator("impulse")
     @classmethod
     def _non_negative(cls, v: RangeModel) -> RangeModel:
-        if v.low < 0:
-            raise ValueError(f"impulse.low must be >= 0 N·s (got {v.low})")
+        if v.low < 0 or v.high > MAX_PUSH_IMPULSE:
+            raise ValueError(f"impulse must lie in [0, {MAX_PUSH_IMPULSE:g}] N·s (got {v.low}..{v.high})")
         return v
 
 
