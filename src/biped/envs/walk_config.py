@@ -150,7 +150,7 @@ class PushConfig(StrictModel):
 
     @field_validator("impulse")
     @classmethod
-    def _non_negative(cls, v: RangeModel) -> RangeModel:
+    def _in_range(cls, v: RangeModel) -> RangeModel:
         if v.low < 0 or v.high > MAX_PUSH_IMPULSE:
             raise ValueError(f"impulse must lie in [0, {MAX_PUSH_IMPULSE:g}] N·s (got {v.low}..{v.high})")
         return v
