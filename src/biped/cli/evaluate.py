@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from biped.cli.common import add_engine_arg, add_robot_arg, bounded_float, positive_int, robot_from
+from biped.envs.walk_config import MAX_PUSH_IMPULSE
 from biped.errors import ConfigError
 from biped.paths import MODELS_DIR
 
@@ -63,7 +64,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--push",
-        type=bounded_float("--push", 0.0, 20.0, lo_open=False),
+        type=bounded_float("--push", 0.0, MAX_PUSH_IMPULSE, lo_open=False),
         default=None,
         metavar="IMPULSE",
         help="walking-task policies: one push of IMPULSE N·s on the waist (0.1 s, random time mid-walk, ± x)",

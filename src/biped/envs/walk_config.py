@@ -136,7 +136,8 @@ class NoiseConfig(StrictModel):
     imu_accel: NonNeg = 0.3  # m/s²
 
 
-#: The strongest push a config may draw, N·s: a velocity change of 5 m/s on the 3.9-kg robot, far past any recovery.
+#: The strongest push a config may draw or ``biped eval --push`` give, N·s: a velocity change of 5 m/s on the
+#: 3.9-kg robot, far past any recovery.
 MAX_PUSH_IMPULSE = 20.0
 
 
