@@ -14,7 +14,7 @@ env:
   episode_duration: 20.0
   task:
     command: {low: 0.0, high: 0.5, levels: 11}     # m/s, one reference gait per level; 0.23 = configs/gait.yaml
-    fast_gait: {speed: 0.5, period: 1.2, hip_height_ratio: 0.875, double_support_fraction: 0.1, start_duration: 1.5}
+    fast_gait: {speed: 0.5, stride_ratio: 0.9375, hip_height_ratio: 0.875, double_support_fraction: 0.1, start_duration: 1.5}
     action: {mode: residual, bound: [0.3, 0.3, 0.3], timing: 0.5}   # rad at |a| = 1 (hip, knee, ankle); clock pace ±50 %
     observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock,
                   gait_ref]

@@ -16,7 +16,7 @@ env:
   task:
     command: {low: 0.0, high: 0.5, levels: 6}      # m/s, one reference gait per level (0, 0.1, 0.23, 0.3, 0.4, 0.5);
     # 0.23 = configs/gait.yaml. Six levels, not eleven: the fast walk gets a sixth of the episodes (docs/pure.md)
-    fast_gait: {speed: 0.5, period: 0.8, hip_height_ratio: 0.875, double_support_fraction: 0.1, start_duration: 1.5}
+    fast_gait: {speed: 0.5, stride_ratio: 0.625, hip_height_ratio: 0.875, double_support_fraction: 0.1, start_duration: 1.5}
     # 0.8-s steps at 0.5 m/s (0.4-m strides): replayed as targets, this reference walks there with no fall; with
     # 1.2-s steps (0.6-m strides) it falls (docs/pure.md)
     action: {mode: pure, bound: [1.2, 1.0, 1.2], ramp: true, feed_forward: 0.0}   # rad at |a| = 1 about the

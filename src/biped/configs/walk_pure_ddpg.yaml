@@ -10,7 +10,7 @@ warm_start: null               # PPO's (docs/pure.md): the paper's DDPG learns f
 env:
   task:
     command: {levels: 11}        # the command levels, fast gait and tracking width its figures in docs/pure.md
-    fast_gait: {period: 1.2}     # were measured with
+    fast_gait: {stride_ratio: 0.9375}     # were measured with
     reward: {tracking_sigma: 0.1}
 hyper:
   learning_rate: 0.001

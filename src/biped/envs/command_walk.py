@@ -98,7 +98,7 @@ def reference_gait(
         load_gait() if base is None else base,
         speed,
         f.speed,
-        f.period,
+        f.period_on(robot.leg_length),
         f.hip_height_ratio,
         f.double_support_fraction,
         f.start_duration,

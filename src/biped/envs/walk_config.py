@@ -64,13 +64,21 @@ class CommandConfig(StrictModel):
 class FastGaitConfig(StrictModel):
     """The reference gait at the top speed; between the paper's gait (``configs/gait.yaml``, 0.23 m/s) and this one
     the period, hip height, double-support share and start duration are interpolated linearly in speed, and the
-    stride is speed × period. Below 0.23 m/s the paper's gait is kept with a shorter stride."""
+    stride is speed × period. Below 0.23 m/s the paper's gait is kept with a shorter stride.
+
+    Its stride and hip height are shares of the robot's straight-leg height (``RobotConfig.leg_length``), so that
+    the fast gait follows a changed robot; its period is the time that stride takes at ``speed``
+    (:meth:`period_on`): 1.2 s for the 0.6-m stride of the paper's 0.64-m legs at 0.5 m/s."""
 
     speed: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
-    period: Annotated[float, Field(gt=0.2, le=10.0)] = 1.2
+    stride_ratio: Annotated[float, Field(gt=0.0, le=1.5)] = 0.9375  # of the straight-leg height: 0.6 m here
     hip_height_ratio: Annotated[float, Field(gt=0.3, lt=1.0)] = 0.875  # of the straight-leg height: 0.56 m here
     double_support_fraction: Annotated[float, Field(ge=0.05, le=0.8)] = 0.1
     start_duration: Annotated[float, Field(ge=0.2, le=10.0)] = 1.5
+
+    def period_on(self, leg_length: float) -> float:
+        """The gait cycle at the top speed on legs of ``leg_length`` m: stride over speed, s."""
+        return self.stride_ratio * leg_length / self.speed
 
 
 class ActionConfig(StrictModel):

@@ -348,14 +348,18 @@ def env_kwargs_from_json(raw: dict[str, Any], where: str) -> dict[str, Any]:
 
 def _migrated_task(task: dict[str, Any], leg_length: float, where: str) -> dict[str, Any]:
     """A stored walking task as this version reads it. Models saved before the gait's heights became shares of the
-    legs state the fast gait's hip height in metres: it becomes the share ``hip_height_ratio`` of ``leg_length``.
+    legs state the fast gait's hip height in metres and its period in seconds: they become the shares
+    ``hip_height_ratio`` and ``stride_ratio`` (speed × period) of ``leg_length``, the same gait on that robot.
     Options that no longer exist are dropped where they were off (``action.mirror: none``, the push-recovery
     block's even ``backward_share`` and unaimed ``focus``); a model that used one is refused."""
     task = dict(task)
     fast = task.get("fast_gait")
-    if isinstance(fast, dict) and "hip_height" in fast:
+    if isinstance(fast, dict) and ("hip_height" in fast or "period" in fast):
         fast = dict(fast)
-        fast["hip_height_ratio"] = float(fast.pop("hip_height")) / leg_length
+        if "hip_height" in fast:
+            fast["hip_height_ratio"] = float(fast.pop("hip_height")) / leg_length
+        if "period" in fast:  # the stride was speed × period, in metres
+            fast["stride_ratio"] = float(fast.get("speed", 0.5)) * float(fast.pop("period")) / leg_length
         task["fast_gait"] = fast
     dropped = [("action", "mirror", "none"), ("recovery", "backward_share", 0.5)]
     for block, key, off in dropped:
