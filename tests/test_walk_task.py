@@ -16,7 +16,7 @@ import yaml
 from biped.control.hybrid import OBS_SCALE
 from biped.control.pid import load_gains
 from biped.envs import WALK_ENV_ID, env_id_for
-from biped.envs.command_walk import BipedCommandWalkEnv, command_levels
+from biped.envs.command_walk import BipedCommandWalkEnv, command_levels, reference_gait
 from biped.envs.perturbations import MassScaler, MotorStrength, Push, PushApplier, draw_pushes
 from biped.envs.walk_config import (
     ACTOR_OBSERVATIONS,
@@ -28,6 +28,8 @@ from biped.envs.walk_rewards import WALK_TERM_KEYS, walk_total
 from biped.errors import ConfigError
 from biped.eval.walk import run_walk
 from biped.gait.params import load_gait
+from biped.paths import MODELS_DIR
+from biped.rl.compare import env_kwargs_task
 from biped.robot.config import RobotConfig, load_robot
 from biped.sim.engines import Physics
 from biped.sim.simulator import Simulator
@@ -58,6 +60,36 @@ def nominal_task(**update: Any) -> WalkTaskConfig:
 
 def make(task: WalkTaskConfig | None = None, **kw: Any) -> BipedCommandWalkEnv:
     return BipedCommandWalkEnv(task=nominal_task() if task is None else task, episode_duration=SHORT, **kw)
+
+
+@pytest.mark.parametrize("scale", [0.85, 1.0, 1.15])
+def test_the_fast_gait_follows_legs_of_another_length(robot: RobotConfig, scale: float) -> None:
+    """The top speed's stride is a share of the legs and its period the time that stride takes: 0.6 m in 1.2 s on
+    the paper's legs; on legs 15 % shorter a fixed 0.6-m stride is out of reach, the relative one plans."""
+    d = robot.dimensions
+    other = robot.model_copy(
+        update={
+            "dimensions": d.model_copy(
+                update={"thigh_length": scale * d.thigh_length, "shank_length": scale * d.shank_length}
+            )
+        }
+    )
+    task = WalkTaskConfig()
+    gait = reference_gait(other, task, task.fast_gait.speed, SHORT)
+    stride = task.fast_gait.stride_ratio * other.leg_length
+    assert gait.params.stride_length == pytest.approx(stride)
+    assert gait.period == pytest.approx(stride / 0.5)
+    assert gait.params.hip_height(other) == pytest.approx(0.875 * other.leg_length)
+    if scale == 1.0:
+        assert (gait.params.stride_length, gait.period) == pytest.approx((0.6, 1.2))
+
+
+def test_a_stored_fast_gait_period_reads_as_the_same_gait(robot: RobotConfig) -> None:
+    """Models saved with the fast gait's period and hip height in absolute units (models/walk.zip) read as the
+    shares of their robot's legs that give the same gait."""
+    stored = env_kwargs_task(MODELS_DIR / "walk.zip").fast_gait
+    assert stored.period_on(robot.leg_length) == pytest.approx(1.2)
+    assert stored.hip_height_ratio * robot.leg_length == pytest.approx(0.56)
 
 
 @pytest.mark.parametrize(("timing", "engine"), [(0.0, "mujoco"), (0.5, "mujoco"), (0.0, "pybullet")])
