@@ -109,14 +109,18 @@ def vec_env_rate(venv: VecEnv, steps: int, repeats: int) -> float:
 
 
 class _RolloutClock(BaseCallback):
-    """The time and step count at the start of every rollout."""
+    """The time and step count at the start of every rollout, and the time at its end (the update follows)."""
 
     def __init__(self) -> None:
         super().__init__()
         self.marks: list[tuple[float, int]] = []
+        self.ends: list[float] = []
 
     def _on_rollout_start(self) -> None:
         self.marks.append((time.perf_counter(), self.num_timesteps))
+
+    def _on_rollout_end(self) -> None:
+        self.ends.append(time.perf_counter())
 
     def _on_step(self) -> bool:
         return True
@@ -125,7 +129,9 @@ class _RolloutClock(BaseCallback):
 def train_rate(config: Path, kind: str, n_envs: int, rollouts: int) -> dict[str, float]:
     """``biped train`` of ``config`` on ``kind`` envs, its callbacks included (episode statistics, checkpoints, the
     progress of a run) but no validation in the window: steady-state env steps/s over ``rollouts`` rollouts and
-    updates, after two to compile."""
+    updates, after two to compile, and the window's time split into the rollouts (env and policy) and the PPO
+    updates; ``steps_per_s_update_only`` is the rate if the rollouts took no time at all, the most this learner
+    with these hyper-parameters can train at on this machine."""
     cfg = load_train_config(config)
     per = cfg.hyper.ppo.n_steps * n_envs
     update: dict[str, Any] = {
@@ -141,7 +147,17 @@ def train_rate(config: Path, kind: str, n_envs: int, rollouts: int) -> dict[str,
     with tempfile.TemporaryDirectory() as tmp:
         train(cfg.model_copy(update=update), Path(tmp) / "run", progress=False, callbacks=[clock])
     (t0, s0), (t1, s1) = clock.marks[2], clock.marks[-1]
-    return {"steps_per_s": (s1 - s0) / (t1 - t0), "steps": s1 - s0, "wall_s": t1 - t0}
+    window = range(2, len(clock.marks) - 1)  # rollout j and the update after it, within the window
+    rollout_s = sum(clock.ends[j] - clock.marks[j][0] for j in window)
+    update_s = sum(clock.marks[j + 1][0] - clock.ends[j] for j in window)
+    return {
+        "steps_per_s": (s1 - s0) / (t1 - t0),
+        "steps": s1 - s0,
+        "wall_s": t1 - t0,
+        "rollout_s": rollout_s,
+        "update_s": update_s,
+        "steps_per_s_update_only": (s1 - s0) / update_s,
+    }
 
 
 def main() -> None:
@@ -170,10 +186,13 @@ def main() -> None:
     rows["PPO training (biped train) on the batched env"] = train["batch"]["steps_per_s"]
     rows["PPO training on DummyVecEnv"] = train["dummy"]["steps_per_s"]
     rows["PPO training, the pure task (128-128 networks)"] = train["batch, configs/walk_pure.yaml"]["steps_per_s"]
+    rows["PPO updates alone (the batched run's rollouts taking no time)"] = train["batch"]["steps_per_s_update_only"]
     limit = rows["physics limit (one batch call per control step)"]
     print(f"| {n} envs, shipped walking config | env steps/s | of the physics limit |\n|---|---|---|")
     for name, rate in rows.items():
         print(f"| {name} | {rate:,.0f} | {rate / limit:.2f} |")
+    for kind, r in train.items():
+        print(f"training, {kind}: rollouts {r['rollout_s']:.2f} s, PPO updates {r['update_s']:.2f} s")
     result: dict[str, Any] = {
         "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine()},
         "mujoco": mujoco.__version__,

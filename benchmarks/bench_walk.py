@@ -141,7 +141,8 @@ def main() -> None:
     if not 1 <= args.jobs <= 5:
         print(f"bench_walk.py: error: --jobs = {args.jobs}: 1 to 5 (the evaluation sets)", file=sys.stderr)
         sys.exit(2)
-    robot, prefix, spline_speeds = None, args.prefix, ()
+    robot, prefix = None, args.prefix
+    spline_speeds: tuple[float, ...] = ()
     if args.leg_scale is not None:
         if not LEG_SCALE[0] <= args.leg_scale <= LEG_SCALE[1]:
             print(
