@@ -43,8 +43,8 @@ def _kwargs(**task_update: Any) -> dict[str, Any]:
         {},  # the shipped config: the residual on the spline, the paced clock
         {
             "action": {"mode": "pure", "bound": [0.8, 1.2, 0.8], "timing": 0.0},
-            "reward": {"power": 0.02, "imitation": 2.0, "cycle_tracking": 1.0},
-        },  # targets alone, the clock running, imitating the reference, tracking the cycle's mean speed
+            "reward": {"power": 0.02, "imitation": 2.0},
+        },  # targets alone, the clock running, imitating the reference
         {"action": {"mode": "pure", "bound": [0.8, 1.2, 0.8], "timing": 0.0, "ramp": True, "feed_forward": 0.2}},
     ],
     ids=["residual", "pure_power_imitation", "pure_ramp"],
@@ -137,7 +137,7 @@ def test_push_recovery_trials_start_again_from_the_state_before_the_push() -> No
     venv = BatchedCommandWalk(kwargs, 2, nthread=1)
     venv.seed(5)
     venv.reset()
-    starts: dict[int, list[tuple[int, float, float, float, np.ndarray, np.ndarray, np.ndarray]]] = {0: [], 1: []}
+    starts: dict[int, list[tuple[int, float, float, float, np.ndarray, np.ndarray]]] = {0: [], 1: []}
     zero = np.zeros((2, venv.n_act))
     for _ in range(600):
         obs, _, done, infos = venv.step(zero)
@@ -151,21 +151,19 @@ def test_push_recovery_trials_start_again_from_the_state_before_the_push() -> No
                         float(venv.push_t0[i, 0]),
                         venv.sim.qpos[i].copy(),
                         np.asarray(obs)[i].copy(),
-                        venv.x_hist[i].copy(),  # the last cycle's CoM positions (reward.cycle_tracking)
                     )
                 )
             ended_by_time = infos[i]["TimeLimit.truncated"] and infos[i]["trial"] > 0
             assert ended_by_time or infos[i]["fell"] or venv.steps[i] >= venv.max_steps
     for i, seen in starts.items():
         assert len(seen) >= 2, f"env {i} retried its push fewer than twice"
-        for trial, at, _, t0, _, _, _ in seen:  # kept in the control step the push starts in
+        for trial, at, _, t0, _, _ in seen:  # kept in the control step the push starts in
             assert 2 <= trial <= 3 and at < t0 + 1e-9 < at + venv.control_dt
-        for (ta, time_a, fa, t0a, qa, oa, xa), (tb, time_b, fb, t0b, qb, ob, xb) in itertools.pairwise(seen):
+        for (ta, time_a, fa, t0a, qa, oa), (tb, time_b, fb, t0b, qb, ob) in itertools.pairwise(seen):
             if tb == ta + 1:  # two trials of the same walk: the same start, another push
                 assert time_a == time_b and t0a == t0b and fa != fb
                 np.testing.assert_array_equal(qa, qb)
                 np.testing.assert_array_equal(oa, ob)
-                np.testing.assert_array_equal(xa, xb)
 
 
 def test_a_batched_run_validates_on_one_batch_of_the_single_envs_episodes() -> None:

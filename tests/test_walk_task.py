@@ -285,29 +285,6 @@ def test_reward_terms_sum_to_the_reward() -> None:
             break
 
 
-def test_the_cycle_tracking_term_is_the_mean_speed_over_the_last_gait_cycle() -> None:
-    """``reward.cycle_tracking``: the CoM's forward displacement over the last cycle (since the reset while the
-    episode is younger) against the reference CoM's over the same window; the zero residual tracks its own plan."""
-    sigma = 0.05
-    env = make(nominal_task(reward={**WalkTaskConfig().reward.model_dump(), "cycle_tracking": 2.0}))
-    env.reset(seed=0, options={"speed": V0})
-    cycle, fs, dt, com = round(env.gait.period / env.control_dt), env.frame_skip, env.control_dt, env.gait.com_x
-    x = [0.0]  # CoM x since the reset
-    terms = []
-    for s in range(1, env.max_steps + 1):
-        _, _, term, trunc, info = env.step(ZERO)
-        x.append(info["distance"])
-        w = min(s, cycle)
-        ref = com[min(s * fs, len(com) - 1)] - com[min((s - w) * fs, len(com) - 1)]
-        err = ((x[s] - x[s - w]) - ref) / (w * dt)
-        assert info["reward_cycle_tracking"] == pytest.approx(2.0 * dt * math.exp(-((err / sigma) ** 2)), abs=1e-9)
-        terms.append(info["reward_cycle_tracking"] / (2.0 * dt))
-        assert not term
-        if trunc:
-            break
-    assert cycle == 65 and len(terms) > 2 * cycle and min(terms[cycle:]) > 0.5  # the plan's own speed, 1.3-s cycles
-
-
 def test_a_blow_up_ends_the_episode_cleanly() -> None:
     env = make()
     obs, _ = env.reset(seed=0, options={"speed": V0})

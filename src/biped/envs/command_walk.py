@@ -213,8 +213,6 @@ class BipedCommandWalkEnv(RobotEnv):
         self._randomization: dict[str, Any] = {}
         self._window_x: list[float | None] = [None, None]  # CoM x at the walking window's start and last seen
         self._window_t = [0.0, 0.0]
-        self._x_hist: list[float] = []  # CoM x after each control step since the reset (reward.cycle_tracking)
-        self._cycle_steps = 1  # control steps of one gait cycle of this episode's reference
 
     # ------------------------------------------------------------------ reference
     def gait_for(self, speed: float) -> SampledGait:
@@ -324,8 +322,6 @@ class BipedCommandWalkEnv(RobotEnv):
         self.controller.reset(self.gait, self.command)
         self._q_ref = self.controller.standing_reference
         self._window_x = [None, None]
-        self._x_hist = [float(self.sim.com_pos()[0])]
-        self._cycle_steps = max(1, round(self.gait.period / self.control_dt))
         obs = self._observation()
         self._last_obs = obs
         return obs, self._info(fell=False, nonfinite=False, healthy=True)
@@ -379,7 +375,6 @@ class BipedCommandWalkEnv(RobotEnv):
             self.controller.rate,
             float(np.abs(sim.joint_torque() * sim.joint_vel()).sum()) if self.task.reward.power > 0 else 0.0,
             self._pose_error() if self.task.reward.imitation > 0 else 0.0,
-            self._cycle_error(x_now, k_ref),
         )
         self._vz_prev = float(com_vel[2])
         self._track_window(sim.time, x_now)
@@ -392,16 +387,6 @@ class BipedCommandWalkEnv(RobotEnv):
         info["target_speed_mps"] = float(v_target)
         info["push_force_n"] = pusher.force
         return obs, reward, not healthy, truncated and healthy, info
-
-    def _cycle_error(self, x_now: float, k_ref: int) -> float:
-        """The CoM's mean forward speed over the last gait cycle (since the reset while the episode is younger)
-        less the reference CoM's over the same window, m/s (``reward.cycle_tracking``)."""
-        hist = self._x_hist
-        hist.append(x_now)
-        w = min(len(hist) - 1, self._cycle_steps)
-        com = self.gait.com_x
-        k_then = min(self._k - w * self.frame_skip, len(com) - 1)
-        return float((x_now - hist[-1 - w]) - (com[k_ref] - com[k_then])) / (w * self.control_dt)
 
     def _pose_error(self) -> float:
         """Σ(q − q_ref)² of the joints against the reference gait at the reference clock now, rad²."""

@@ -71,7 +71,6 @@ class BatchedCommandWalk(VecEnv):
         self.QD = np.stack([g.qd for g in levels])
         self.COM = np.stack([g.com_x for g in levels])  # (levels, T)
         self.period = np.array([g.params.period for g in levels])
-        self.cycle_steps = np.maximum(1, np.round(self.period / self.control_dt)).astype(np.int64)
         self.start = np.array([g.params.start_duration for g in levels])
         self.waist_x0 = np.array([g.waist_x0 for g in levels])
         self.bound = env.controller.bound
@@ -106,8 +105,6 @@ class BatchedCommandWalk(VecEnv):
         self.k, self.steps = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         self.latency = np.zeros(n, dtype=np.int64)
         self.x0, self.vz_prev = np.zeros(n), np.zeros(n)
-        #: CoM x after each of the last control steps (ring of one gait cycle and one; step ``s`` at ``s % len``)
-        self.x_hist = np.zeros((n, int(self.cycle_steps.max()) + 1))
         self.friction = np.zeros(n)
         pushes = max(1, env.task.randomization.push.per_episode)
         self.push_t0, self.push_force = np.full((n, pushes), np.inf), np.zeros((n, pushes))
@@ -125,19 +122,7 @@ class BatchedCommandWalk(VecEnv):
     _INFO_KEYS = (*WALK_TERM_KEYS, "fell", "nonfinite", "distance", "friction", "command_mps", "speed_mps")
 
     #: The task's rows that a push-recovery trial restores (with the physics), besides the observation.
-    _TRIAL_ROWS = (
-        "rk",
-        "rf",
-        "rate",
-        "offset",
-        "offset_before",
-        "prev_action",
-        "k",
-        "steps",
-        "x0",
-        "vz_prev",
-        "x_hist",
-    )
+    _TRIAL_ROWS = ("rk", "rf", "rate", "offset", "offset_before", "prev_action", "k", "steps", "x0", "vz_prev")
 
     # ------------------------------------------------------------------ episodes
     def _reset_envs(self, ids: Sequence[int] | NDArray[np.int64]) -> None:
@@ -170,7 +155,6 @@ class BatchedCommandWalk(VecEnv):
         self.prev_action[ids] = 0.0
         self.k[ids], self.steps[ids] = 0, 0
         self.x0[ids] = sim.com_pos()[ids, 0]
-        self.x_hist[ids, 0] = self.x0[ids]
         self.vz_prev[ids] = sim.com_vel()[ids, 2]
         self.ep_return[ids], self.ep_length[ids] = 0.0, 0
         self.ep_start[ids] = time.perf_counter()
@@ -318,7 +302,6 @@ class BatchedCommandWalk(VecEnv):
         a: NDArray[np.float64],
         prev: NDArray[np.float64],
         healthy: NDArray[np.bool_],
-        cycle_error: NDArray[np.float64],
     ) -> dict[str, NDArray[np.float64]]:
         """:func:`biped.envs.walk_rewards.walk_terms` of every env."""
         w, w4, dt = self.w, self.w4, self.control_dt
@@ -333,7 +316,6 @@ class BatchedCommandWalk(VecEnv):
             imitation = np.zeros(n)
         rates = {
             "reward_tracking": w.tracking * np.exp(-(((v - v_target) / w.tracking_sigma) ** 2)),
-            "reward_cycle_tracking": w.cycle_tracking * np.exp(-((cycle_error / w.cycle_tracking_sigma) ** 2)),
             "reward_alive": np.where(healthy, w.alive, 0.0),
             "reward_lateral": -w4.lateral * com_vel[:, 1] ** 2,
             "reward_vertical": -w4.vertical * com_vel[:, 2] ** 2,
@@ -347,16 +329,6 @@ class BatchedCommandWalk(VecEnv):
             "reward_imitation": imitation,
         }
         return {k: r * dt for k, r in rates.items()}
-
-    def _cycle_error(self, x_now: NDArray[np.float64], com_now: NDArray[np.float64]) -> NDArray[np.float64]:
-        """:meth:`BipedCommandWalkEnv._cycle_error` of every env (after this control step's ``steps``, ``k``)."""
-        rows, ring = np.arange(self.num_envs), self.x_hist.shape[1]
-        self.x_hist[rows, self.steps % ring] = x_now
-        w = np.minimum(self.steps, self.cycle_steps[self.level])
-        x_then = self.x_hist[rows, (self.steps - w) % ring]
-        com_then = self.COM[self.level, np.minimum(self.k - w * self.frame_skip, self.COM.shape[1] - 1)]
-        err: NDArray[np.float64] = ((x_now - x_then) - (com_now - com_then)) / (w * self.control_dt)
-        return err
 
     # ------------------------------------------------------------------ VecEnv
     def reset(self) -> VecEnvObs:
@@ -412,9 +384,8 @@ class BatchedCommandWalk(VecEnv):
         com_vel = sim.com_vel()
         x_now = sim.com_pos()[:, 0]
         v = (x_now - x_before) / self.control_dt
-        com_now = self.COM[self.level, np.minimum(self.k, last)]
-        v_target = (com_now - com_before) / self.control_dt
-        terms = self._terms(v, v_target, com_vel, rpy, a, prev, healthy, self._cycle_error(x_now, com_now))
+        v_target = (self.COM[self.level, np.minimum(self.k, last)] - com_before) / self.control_dt
+        terms = self._terms(v, v_target, com_vel, rpy, a, prev, healthy)
         self.vz_prev = com_vel[:, 2].copy()
         reward = np.zeros(n)
         for key in WALK_TERM_KEYS:

@@ -112,15 +112,12 @@ class ActionConfig(StrictModel):
 
 
 class WalkRewardConfig(StrictModel):
-    """Weights of the walking reward (``biped.envs.walk_rewards``), per second: speed tracking (per control step and
-    over the last gait cycle) and alive, eq. (4)'s
+    """Weights of the walking reward (``biped.envs.walk_rewards``), per second: speed tracking and alive, eq. (4)'s
     penalties with smaller weights, an action-rate penalty, a clock-pace penalty, a power penalty and the imitation of
     the reference gait's joint angles."""
 
     tracking: NonNeg = 1.0  # × exp(-(v - v_target)² / sigma²)
     tracking_sigma: Pos = 0.15  # m/s
-    cycle_tracking: NonNeg = 0.0  # × exp(-(v̄ - v̄_target)² / cycle_tracking_sigma²), v̄ over the last gait cycle
-    cycle_tracking_sigma: Pos = 0.05  # m/s
     alive: NonNeg = 0.5  # while upright
     lateral: NonNeg = 10.0  # eq. (4) b2, per (m/s)²
     vertical: NonNeg = 2.0  # b3, per (m/s)²

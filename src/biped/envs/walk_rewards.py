@@ -7,11 +7,6 @@ and the critic's targets stay of order one to ten whatever the control rate.
 - ``reward_tracking`` = ``w_track · exp(−((v − v_target)/σ)²)``: ``v`` the CoM's forward displacement over the
   control step divided by the step, ``v_target`` the same for the reference walk's planned CoM (so the command,
   shaped in time by the plan: at rest while the walk starts, the LIPM's swing within each step).
-- ``reward_cycle_tracking`` = ``w_cycle · exp(−((v̄ − v̄_target)/σ_cycle)²)``: the same over the last gait cycle
-  (``v̄`` the CoM's forward displacement over the last ``period`` s, or since the reset while the episode is
-  younger, divided by that time; ``v̄_target`` the reference CoM's over the same window). Within a step the speed
-  swings with the gait, so the per-step term is wide; over a cycle the swing cancels and a sharp width holds the
-  walk's mean speed, the figure the evaluation reports, to the command.
 - ``reward_alive`` = ``w_alive`` per step while upright (a fall ends the episode, losing every later step).
 - eq. (4)'s penalties, with the paper's forms and smaller weights (``configs/walk.yaml``): ``reward_lateral``,
   ``reward_vertical``, ``reward_orientation``, ``reward_vertical_accel``, ``reward_control`` (on the action, which
@@ -40,7 +35,6 @@ from biped.envs.walk_config import WalkRewardConfig
 
 WALK_TERM_KEYS: tuple[str, ...] = (
     "reward_tracking",
-    "reward_cycle_tracking",
     "reward_alive",
     "reward_lateral",
     "reward_vertical",
@@ -85,14 +79,12 @@ def walk_terms(
     clock_rate: float = 1.0,
     power_w: float = 0.0,
     pose_error: float = 0.0,
-    cycle_error: float = 0.0,
 ) -> dict[str, float]:
     """Every term, keyed by :data:`WALK_TERM_KEYS` (``power_w``: the servos' mechanical power Σ|τ·q̇|, W;
-    ``pose_error``: Σ(q − q_ref)² over the joints, rad²; ``cycle_error``: ``v̄ − v̄_target``, m/s)."""
+    ``pose_error``: Σ(q − q_ref)² over the joints, rad²)."""
     da = action - prev_action
     rates = {
         "reward_tracking": cfg.tracking * math.exp(-(((v - v_target) / cfg.tracking_sigma) ** 2)),
-        "reward_cycle_tracking": cfg.cycle_tracking * math.exp(-((cycle_error / cfg.cycle_tracking_sigma) ** 2)),
         "reward_alive": cfg.alive if healthy else 0.0,
         "reward_lateral": rewards.lateral_penalty(w4, com_vel),
         "reward_vertical": rewards.vertical_penalty(w4, com_vel),
