@@ -133,7 +133,7 @@ def main() -> None:
     parser.add_argument(
         "--leg-scale",
         type=float,
-        help=f"thighs and shanks this times configs/robot.yaml's ({LEG_SCALE[0]} to {LEG_SCALE[1]}); "
+        help=f"thighs and shanks this many times configs/robot.yaml's ({LEG_SCALE[0]} to {LEG_SCALE[1]}); "
         "the zero residual is then also evaluated at 0.5 and 0 m/s",
     )
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "walk_training.json")
@@ -183,13 +183,12 @@ def main() -> None:
             f"{_f(c['walking_speed_mps'])} | {_f(a['cost_of_transport'])} ({_f(s['cost_of_transport'])}) | "
             f"{round((1 - p['fall_rate']) * p['episodes'])} of {p['episodes']} |"
         )
-    for r in rows:
-        if spline_speeds:
-            zero = ", ".join(
-                f"{n[7:]} m/s {round(r[n]['fall_rate'] * r[n]['episodes'])} of {r[n]['episodes']}"
-                for n in ("spline_0.23", "spline_0.5", "spline_0")
-            )
-            print(f"seed {r['seed']}: the zero residual fell at {zero}")
+    for r in rows if spline_speeds else []:
+        zero = ", ".join(
+            f"{n[7:]} m/s {round(r[n]['fall_rate'] * r[n]['episodes'])} of {r[n]['episodes']}"
+            for n in ("spline_0.23", "spline_0.5", "spline_0")
+        )
+        print(f"seed {r['seed']}: the zero residual fell at {zero}")
     print(f"wrote {args.out}")
 
 
