@@ -38,7 +38,6 @@ ROOT = Path(__file__).resolve().parents[1]
 PUSH_NS = 2.0
 DEFAULT_PREFIX = "walk_s"
 LEG_SCALE = (0.7, 1.3)  # --leg-scale: thighs and shanks this many times configs/robot.yaml's
-_FIRST = {"speed_0.23", "speed_0.5", "speed_0", "push_2", "spline_0.23"}
 PUSH_SEED = 5_000_000  # fresh push seeds: neither training (its own generators) nor selection (1,000,000 on) uses them
 
 
@@ -114,8 +113,8 @@ def evaluate_run(
     }
     with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
         futures = {name: pool.submit(evaluate_set, *args) for name, args in sets.items()}
-        extra = [n for n in sets if n not in _FIRST]
-        for name in ("speed_0.23", "speed_0.5", "speed_0", "push_2", *extra, "spline_0.23"):
+        first = ("speed_0.23", "speed_0.5", "speed_0", "push_2")
+        for name in (*first, *(n for n in sets if n not in first)):
             res[name], wall = futures[name].result()
             print(f"{out.name} {name} ({wall:.0f} s): {res[name]}", flush=True)
     return res
