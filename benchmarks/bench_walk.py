@@ -198,12 +198,9 @@ def scaled_robot(scale: float, runs: Path) -> Path:
     from biped.io import atomic_write_text
     from biped.robot.config import load_robot
 
-    base = load_robot()
-    d = base.dimensions
-    dims = d.model_copy(update={"thigh_length": scale * d.thigh_length, "shank_length": scale * d.shank_length})
     path = runs / f"legs_{scale:g}.yaml"
     runs.mkdir(parents=True, exist_ok=True)
-    robot = base.model_copy(update={"dimensions": dims}).model_dump(mode="json")
+    robot = load_robot().with_legs_scaled(scale).model_dump(mode="json")
     atomic_write_text(path, yaml.safe_dump(robot, sort_keys=False))
     return path
 

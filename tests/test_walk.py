@@ -29,13 +29,7 @@ def walk(robot: RobotConfig) -> WalkResult:
 def test_the_gait_follows_legs_of_another_length(robot: RobotConfig, scale: float) -> None:
     """The gait's hip height is a share of the legs: on thighs and shanks 15 % shorter or longer the same gait
     config walks with the hips at that share of the new legs, and tracks as well."""
-    d = robot.dimensions.model_copy(
-        update={
-            "thigh_length": scale * robot.dimensions.thigh_length,
-            "shank_length": scale * robot.dimensions.shank_length,
-        }
-    )
-    other = robot.model_copy(update={"dimensions": d})
+    other = robot.with_legs_scaled(scale)
     gait = load_gait()
     res = run_walk(other, gait, load_gains(), duration=SHORT)
     assert not res.metrics["fell"], res.metrics["fall_reason"]

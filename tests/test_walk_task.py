@@ -66,14 +66,7 @@ def make(task: WalkTaskConfig | None = None, **kw: Any) -> BipedCommandWalkEnv:
 def test_the_fast_gait_follows_legs_of_another_length(robot: RobotConfig, scale: float) -> None:
     """The top speed's stride is a share of the legs and its period the time that stride takes: 0.6 m in 1.2 s on
     the paper's legs; on legs 15 % shorter a fixed 0.6-m stride is out of reach, the relative one plans."""
-    d = robot.dimensions
-    other = robot.model_copy(
-        update={
-            "dimensions": d.model_copy(
-                update={"thigh_length": scale * d.thigh_length, "shank_length": scale * d.shank_length}
-            )
-        }
-    )
+    other = robot.with_legs_scaled(scale)
     task = WalkTaskConfig()
     gait = reference_gait(other, task, task.fast_gait.speed, SHORT)
     stride = task.fast_gait.stride_ratio * other.leg_length

@@ -148,6 +148,12 @@ class RobotConfig(StrictModel):
         """The servo driving one joint kind."""
         return self.actuators[self.joints.of(kind).actuator]
 
+    def with_legs_scaled(self, scale: float) -> RobotConfig:
+        """This robot with thighs and shanks ``scale`` times as long, nothing else changed."""
+        d = self.dimensions
+        dims = d.model_copy(update={"thigh_length": scale * d.thigh_length, "shank_length": scale * d.shank_length})
+        return self.model_copy(update={"dimensions": dims})
+
     # ---- derived quantities (not fields; plain properties, so ``model_copy(update=...)`` never leaves them stale) ----
     @property
     def leg_length(self) -> float:
