@@ -132,20 +132,18 @@ def test_the_recovery_block_selects_the_env_and_evaluation_drops_it() -> None:
 
 
 @pytest.mark.parametrize(
-    ("recovery", "field"),
+    ("task", "field"),
     [
-        ({"trials": 0}, "recovery.trials"),
-        ({"after_s": -1.0}, "recovery.after_s"),
-        ({"trials": 2}, "per_episode = 1"),
+        ({"recovery": {"trials": 0}}, "recovery.trials"),
+        ({"recovery": {"after_s": -1.0}}, "recovery.after_s"),
+        ({"recovery": {"trials": 2}, "randomization": {"push": {"per_episode": 2}}}, "per_episode = 1"),
     ],
 )
 def test_bad_recovery_config_is_one_line_and_exit_2(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], recovery: dict[str, Any], field: str
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], task: dict[str, Any], field: str
 ) -> None:
     run = tmp_path / "run"
-    code, _, err = run_cli(
-        ["train", "--config", str(walk_config(tmp_path, recovery=recovery)), "--out", str(run)], capsys
-    )
+    code, _, err = run_cli(["train", "--config", str(walk_config(tmp_path, **task)), "--out", str(run)], capsys)
     assert_one_line_error(code, err, field)
     assert not run.exists()
 
@@ -176,21 +174,3 @@ def test_recovery_training_runs_and_its_policy_is_evaluated_on_the_walking_task(
     assert ep["fell"] or ep["length_steps"] == round(5 / 0.02)
     code, _, err = run_cli([*argv, "--duration", "3"], capsys)
     assert_one_line_error(code, err, "--duration must be in [4.5, 120.0]")
-
-
-def test_the_recovery_config_is_the_push_fine_tuning_plus_trials() -> None:
-    from biped.paths import CONFIG_DIR
-    from biped.rl.config import load_train_config
-
-    push, rec = (load_train_config(CONFIG_DIR / f"{n}.yaml").model_dump() for n in ("walk_push", "walk_recover"))
-    assert rec["env"]["task"].pop("recovery") == {
-        "trials": 4,
-        "after_s": 2.5,
-    }
-    assert push["env"]["task"].pop("recovery") is None
-    assert rec["env"]["task"]["randomization"]["push"]["impulse"] == {"low": 1.5, "high": 2.5}
-    for c in (push, rec):
-        c["env"]["task"]["randomization"]["push"].pop("impulse")
-        c["env"].pop("episode_duration")
-        c.pop("timesteps")
-    assert rec == push  # nothing else differs

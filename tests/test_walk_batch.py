@@ -25,13 +25,15 @@ SHORT = 4.5  # s: the shortest planned walk, so that the episodes end (truncated
 
 
 def _kwargs(**task_update: Any) -> dict[str, Any]:
-    """The shipped walking config's env (randomization, noise and pushes on), three command levels, 4.5-s walks,
-    pushes in every episode."""
+    """The shipped walking config's env (randomization, noise and pushes on) as the walking task itself (its
+    push-recovery trials off, as the single env has none), three command levels, 4.5-s walks, pushes in every
+    episode."""
     env = load_train_config("configs/walk.yaml").env
     assert env.task is not None
     task = env.task.model_dump()
     task["command"] = {"low": 0.0, "high": 0.5, "levels": 3}
     task["randomization"]["push"] = {"per_episode": 2, "impulse": {"low": 1.0, "high": 2.5}, "duration": 0.1}
+    task["recovery"] = None
     task.update(task_update)
     return {**env.env_kwargs(), "task": WalkTaskConfig.model_validate(task), "episode_duration": SHORT}
 

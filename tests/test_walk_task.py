@@ -576,6 +576,9 @@ def test_wall_time_curves_of_several_runs(tmp_path: Path, capsys: pytest.Capture
 
 
 def test_the_incline_experiment_is_the_walking_task_plus_payload_and_incline() -> None:
+    """configs/walk_incline.yaml is configs/walk.yaml with a payload and an incline, on the walking task's earlier
+    recipe (the one its documented figures were measured on): its values are that recipe's, and nothing else
+    differs."""
     from biped.paths import CONFIG_DIR
     from biped.rl.config import load_train_config
 
@@ -585,6 +588,23 @@ def test_the_incline_experiment_is_the_walking_task_plus_payload_and_incline() -
     assert (r0.pop("payload"), r0.pop("incline")) == (zero, zero)
     assert (r1.pop("payload"), r1.pop("incline")) == ({"low": 0.0, "high": 1.0}, {"low": -6.0, "high": 6.0})
     assert (walk.pop("vec_env"), incline.pop("vec_env")) == ("batch", "dummy")  # the batch has neither
-    # and so validates one env after the other, on fewer episodes than a batch does at once
-    assert (walk.pop("eval_episodes"), incline.pop("eval_episodes")) == (16, 5)
+    earlier = {  # the earlier recipe, where it differs from the shipped one
+        ("timesteps",): 2_000_000,
+        ("env", "episode_duration"): 20.0,
+        ("env", "task", "action", "bound"): (0.3, 0.3, 0.3),
+        ("env", "task", "reward", "pace"): 0.0,
+        ("env", "task", "reward", "power"): 0.0,
+        ("env", "task", "randomization", "push", "per_episode"): 2,
+        ("env", "task", "randomization", "push", "impulse"): {"low": 0.0, "high": 2.5},
+        ("env", "task", "recovery"): None,
+        ("hyper", "ppo", "n_steps"): 128,
+        ("hyper", "ppo", "target_kl"): None,
+        ("eval_freq",): 50_000,
+        ("eval_episodes",): 5,  # one env after the other: fewer validation episodes than a batch runs at once
+    }
+    for path, value in earlier.items():
+        a, b = walk, incline
+        for key in path[:-1]:
+            a, b = a[key], b[key]
+        assert b.pop(path[-1]) == value and a.pop(path[-1]) != value, path
     assert incline == walk  # nothing else differs
