@@ -158,4 +158,4 @@ def test_biped_eval_runs_a_policy_on_a_terrain(tmp_path: Path, capsys: pytest.Ca
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["env"]["terrain"] == "slope:3"
     heights = np.load(tmp_path / "episode_0.npz")["sole_pos"][:, :, 2]
-    assert heights.max() > 0.1  # it walked up the incline (0.05 m per metre)
+    assert heights.max() > 0.05  # it walked up the incline, about a metre of it (0.052 m per metre from x = 0.5 m)

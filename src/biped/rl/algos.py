@@ -326,6 +326,21 @@ def read_model_info(path: str | Path) -> ModelInfo:
     return ModelInfo(algo, backend, env_kwargs, prov if isinstance(prov, dict) else None)
 
 
+def training_config(info: ModelInfo, where: str) -> TrainConfig | None:
+    """The training config a model's provenance records, as this version reads it (its walking task migrated as
+    its env keywords are: :func:`_migrated_task`); None for a model that records none."""
+    if info.provenance is None or not isinstance(info.provenance.get("config"), dict):
+        return None
+    data = dict(info.provenance["config"])
+    env = dict(data.get("env") or {})
+    if isinstance(env.get("task"), dict):
+        robot = info.env_kwargs.get("robot")
+        leg = robot.leg_length if isinstance(robot, RobotConfig) else load_robot().leg_length
+        env["task"] = _migrated_task(env["task"], leg, where)
+    data["env"] = env
+    return validate(TrainConfig, data, f"{where}: provenance config")
+
+
 def env_kwargs_from_json(raw: dict[str, Any], where: str) -> dict[str, Any]:
     """Env keywords stored as JSON (a model zip's, an ONNX sidecar's) back as the envs take them: the friction range
     a tuple, the robot and the walking task validated (errors name ``where``). Inverse of

@@ -16,10 +16,10 @@ from pydantic import Field, model_validator
 from biped.configio import StrictModel, load_yaml, validate
 from biped.envs.walk_config import WalkTaskConfig
 from biped.errors import ConfigError
-from biped.gait.params import GaitParams
+from biped.gait.params import GaitParams, load_gait
 from biped.io import atomic_write_text
 from biped.paths import CONFIG_DIR, MODELS_DIR
-from biped.robot.config import RobotConfig
+from biped.robot.config import RobotConfig, load_robot
 
 Algo = Literal["ddpg", "td3", "sac", "ppo"]
 ALGOS: tuple[Algo, ...] = ("ddpg", "td3", "sac", "ppo")
@@ -231,6 +231,17 @@ class TrainConfig(StrictModel):
     # a shipped one in biped/models (``walk.zip``). Same algorithm, backend, observation and action spaces.
     init_from: str | None = None
     warm_start: WarmStartConfig | None = None  # PPO on the batched pure walking task: imitate its reference first
+
+    def pinned(self) -> TrainConfig:
+        """This config with the physics a run trains on pinned: the robot of ``configs/robot.yaml`` where it names
+        none, and for the walking task the reference gait of ``configs/gait.yaml`` (what a run's ``config.yaml``
+        and every model zip it writes record)."""
+        env = self.env
+        if env.robot is None:
+            env = env.model_copy(update={"robot": load_robot()})
+        if env.task is not None and env.gait is None:
+            env = env.model_copy(update={"gait": load_gait()})
+        return self if env is self.env else self.model_copy(update={"env": env})
 
     @model_validator(mode="after")
     def _validation_batch_fits(self) -> TrainConfig:

@@ -35,7 +35,6 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from biped.errors import BipedError
-from biped.gait.params import load_gait
 from biped.io import write_json
 from biped.rl.algos import (
     ALGO_CLASSES,
@@ -62,7 +61,6 @@ from biped.rl.callbacks import (
 from biped.rl.config import ON_POLICY, TrainConfig, init_model_path, load_train_config, save_config
 from biped.rl.provenance import PROVENANCE_ATTR, command_line, provenance
 from biped.rl.signals import graceful_stop
-from biped.robot.config import load_robot
 
 CONFIG_FILE = "config.yaml"
 RUN_FILE = "run.json"
@@ -235,10 +233,7 @@ def train(
         raise RunDirError(f"{out} already holds a run; resume it with --resume {out} or choose another --out")
     if cfg.algo not in ON_POLICY:
         vec_train_freq(cfg.hyper.train_freq, cfg.hyper.gradient_steps, cfg.n_envs)  # refuse before writing anything
-    if cfg.env.robot is None:  # pin the physics the run trains on (config.yaml, and every model zip's env keywords)
-        cfg = cfg.model_copy(update={"env": cfg.env.model_copy(update={"robot": load_robot()})})
-    if cfg.env.task is not None and cfg.env.gait is None:  # and the walking task's reference gait
-        cfg = cfg.model_copy(update={"env": cfg.env.model_copy(update={"gait": load_gait()})})
+    cfg = cfg.pinned()  # config.yaml and every model zip's env keywords name the robot and gait trained on
     init = None if cfg.init_from is None else init_model_path(cfg.init_from)
     seed_everything(cfg.seed, cfg.torch_threads)
     env = make_vec_env(cfg.env.env_kwargs(), cfg.n_envs, seed=cfg.seed, kind=cfg.vec_env)
