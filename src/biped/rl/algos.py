@@ -334,9 +334,7 @@ def training_config(info: ModelInfo, where: str) -> TrainConfig | None:
     data = dict(info.provenance["config"])
     env = dict(data.get("env") or {})
     if isinstance(env.get("task"), dict):
-        robot = info.env_kwargs.get("robot")
-        leg = robot.leg_length if isinstance(robot, RobotConfig) else load_robot().leg_length
-        env["task"] = _migrated_task(env["task"], leg, where)
+        env["task"] = _migrated_task(env["task"], info.env_kwargs.get("robot"), where)
     data["env"] = env
     return validate(TrainConfig, data, f"{where}: provenance config")
 
@@ -353,23 +351,24 @@ def env_kwargs_from_json(raw: dict[str, Any], where: str) -> dict[str, Any]:
     if isinstance(env_kwargs.get("task"), dict):
         from biped.envs.walk_config import WalkTaskConfig
 
-        robot = env_kwargs.get("robot")
-        leg = robot.leg_length if isinstance(robot, RobotConfig) else load_robot().leg_length
-        env_kwargs["task"] = validate(WalkTaskConfig, _migrated_task(env_kwargs["task"], leg, where), f"{where}: task")
+        task = _migrated_task(env_kwargs["task"], env_kwargs.get("robot"), where)
+        env_kwargs["task"] = validate(WalkTaskConfig, task, f"{where}: task")
     if isinstance(env_kwargs.get("gait"), dict):
         env_kwargs["gait"] = validate(GaitParams, env_kwargs["gait"], f"{where}: gait")
     return env_kwargs
 
 
-def _migrated_task(task: dict[str, Any], leg_length: float, where: str) -> dict[str, Any]:
+def _migrated_task(task: dict[str, Any], robot: Any, where: str) -> dict[str, Any]:
     """A stored walking task as this version reads it. Models saved before the gait's heights became shares of the
     legs state the fast gait's hip height in metres and its period in seconds: they become the shares
-    ``hip_height_ratio`` and ``stride_ratio`` (speed × period) of ``leg_length``, the same gait on that robot.
+    ``hip_height_ratio`` and ``stride_ratio`` (speed × period) of the leg length of ``robot`` (the model's robot, a
+    :class:`RobotConfig`; anything else: ``configs/robot.yaml``'s), the same gait on that robot.
     Options that no longer exist are dropped where they were off (``action.mirror: none``, the push-recovery
     block's even ``backward_share`` and unaimed ``focus``); a model that used one is refused."""
     task = dict(task)
     fast = task.get("fast_gait")
     if isinstance(fast, dict) and ("hip_height" in fast or "period" in fast):
+        leg_length = (robot if isinstance(robot, RobotConfig) else load_robot()).leg_length
         fast = dict(fast)
         if "hip_height" in fast:
             fast["hip_height_ratio"] = float(fast.pop("hip_height")) / leg_length
