@@ -462,6 +462,9 @@ def test_walking_task_trains_saves_resumes_and_evaluates(tmp_path: Path, capsys:
     ep = m["per_episode"][0]
     assert ep["command_mps"] == 0.1 and len(ep["pushes"]) == 1 and abs(ep["pushes"][0][1]) == 1.0
     assert "walking phase" in out
+    way = "forward" if ep["pushes"][0][1] > 0 else "backward"
+    assert m["pushes_survived"][way] == [int(not ep["fell"]), 1]
+    assert f"{way} {int(not ep['fell'])} of 1" in out
     # provenance: the zip says which command, commit, config, robot and gait made it, and biped eval prints it
     from biped.rl.algos import read_model_info
     from biped.rl.provenance import git_commit
@@ -608,3 +611,22 @@ def test_the_incline_experiment_is_the_walking_task_plus_payload_and_incline() -
             a, b = a[key], b[key]
         assert b.pop(path[-1]) == value and a.pop(path[-1]) != value, path
     assert incline == walk  # nothing else differs
+
+
+def test_pushes_survived_counts_walks_by_the_direction_of_their_pushes() -> None:
+    from biped.rl.evaluate import Episode, pushes_survived
+
+    def ep(pushes: list[list[float]], fell: bool, nonfinite: bool = False) -> Episode:
+        return Episode(0, 0.0, 1, fell, nonfinite, 1.0, None, np.zeros((0, 1)), {"pushes": pushes})  # type: ignore[arg-type]
+
+    walks = [
+        ep([[3.0, 2.0]], False),
+        ep([[5.0, 1.5]], False),
+        ep([[4.0, 2.0]], True),
+        ep([[3.5, -2.0]], False),
+        ep([[3.5, -2.0]], False, nonfinite=True),  # blown up: not survived
+        ep([[3.5, -2.0], [6.0, 2.0]], False),  # both ways: neither count
+        ep([], True),  # not pushed
+    ]
+    assert pushes_survived(walks) == {"forward": [2, 3], "backward": [1, 2]}
+    assert pushes_survived([ep([], False)]) is None

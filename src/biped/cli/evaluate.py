@@ -200,6 +200,9 @@ def _eval(args: argparse.Namespace) -> int:
             f"stride {stride.get('mean') or 0.0:.3f} ± {stride.get('std') or 0.0:.3f} m, "
             f"cost of transport {g.get('cost_of_transport') or 0.0:.3f}"
         )
+    if "pushes_survived" in summary:
+        f, b = summary["pushes_survived"]["forward"], summary["pushes_survived"]["backward"]
+        print(f"pushes survived: forward {f[0]} of {f[1]}, backward {b[0]} of {b[1]}")
     print(f"wrote {out / 'metrics.json'}")
     return 0
 

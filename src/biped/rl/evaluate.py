@@ -117,10 +117,27 @@ def _mean_of(values: list[Any]) -> Any:
     return float(np.mean(numbers)) if numbers else None
 
 
+def pushes_survived(episodes: list[Episode]) -> dict[str, list[int]] | None:
+    """Walks survived by the direction of their pushes: ``{"forward": [survived, walks], "backward": [...]}`` over
+    the episodes whose pushes all go that way (+x forward), None when no episode was pushed."""
+    counts = {"forward": [0, 0], "backward": [0, 0]}
+    pushed = False
+    for e in episodes:
+        signs = {impulse > 0 for _, impulse in e.metrics.get("pushes", [])}
+        pushed |= bool(signs)
+        if len(signs) == 1:
+            c = counts["forward" if signs.pop() else "backward"]
+            c[0] += not (e.fell or e.nonfinite)
+            c[1] += 1
+    return counts if pushed else None
+
+
 def summarize(episodes: list[Episode], control_dt: float) -> dict[str, Any]:
-    """metrics.json: RL figures (return, reward per step, fall rate) and the mean gait metrics over episodes."""
+    """metrics.json: RL figures (return, reward per step, fall rate, pushes survived by direction) and the mean gait
+    metrics over episodes."""
     rets = np.array([e.ret for e in episodes])
     lengths = np.array([e.length for e in episodes])
+    by_direction = pushes_survived(episodes)
     return {
         "episodes": len(episodes),
         "mean_episode_return": float(rets.mean()),
@@ -129,6 +146,7 @@ def summarize(episodes: list[Episode], control_dt: float) -> dict[str, Any]:
         "mean_episode_length_s": float(lengths.mean() * control_dt),
         "fall_rate": float(np.mean([e.fell or e.nonfinite for e in episodes])),
         "nonfinite_episodes": int(sum(e.nonfinite for e in episodes)),
+        **({"pushes_survived": by_direction} if by_direction is not None else {}),
         "gait": _mean_of([e.metrics for e in episodes]),
         "per_episode": [
             {
