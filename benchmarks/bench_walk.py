@@ -1,5 +1,5 @@
 """The walking task's training target: from scratch, ``biped train --config configs/walk.yaml`` for each seed, timed,
-then each run's best model evaluated against the targets of docs/RESULTS.md ("The learned controller walks").
+then each run's best model evaluated against the targets of docs/RESULTS.md ("The shipped walking policy").
 
     .venv/bin/python benchmarks/bench_walk.py [--seeds 0 1 2] [--config configs/walk.yaml] [--runs runs]
         [--episodes 50] [--push-episodes 200] [--jobs 1] [--leg-scale S] [--out docs/data/walk_training.json]

@@ -34,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="how the N envs are stepped: dummy (one after the other), subproc (SB3, one process each, pipes), "
         "shm (in parallel on the cores, shared memory), batch (the walking task as one MuJoCo batch on every core, the "
-        "fastest: docs/RESULTS.md); default: the config's",
+        "fastest: docs/speed.md); default: the config's",
     )
     add_robot_arg(p, "the config's env.robot, else configs/robot.yaml")
     p.add_argument("--timesteps", type=positive_int("--timesteps"), metavar="N", help="total env steps")
