@@ -228,23 +228,6 @@ def test_the_timing_action_paces_the_reference_clock() -> None:
         WalkTaskConfig.model_validate({"action": {"mode": "pure", "timing": 0.3}})
 
 
-def test_a_timing_above_one_runs_the_reference_clock_backward_but_not_before_the_start() -> None:
-    env = make(nominal_task(action={"mode": "residual", "bound": [0.3, 0.3, 0.3], "timing": 1.5}))
-    env.reset(seed=0, options={"speed": V0})
-    for _ in range(5):
-        env.step(np.zeros(7, np.float32))
-    before = env.reference_time
-    env.step(np.array([0, 0, 0, 0, 0, 0, -1.0], np.float32))  # rate 1 - 1.5 = -0.5
-    assert env.reference_time == pytest.approx(before - 0.5 * env.control_dt)
-    for _ in range(20):  # further back than the walk has gone: held at the gait's start
-        env.step(np.array([0, 0, 0, 0, 0, 0, -1.0], np.float32))
-    assert env.reference_time == 0.0
-    env.step(np.zeros(7, np.float32))
-    assert env.reference_time == pytest.approx(env.control_dt)
-    with pytest.raises(ValueError, match="less than or equal to 2"):
-        WalkTaskConfig.model_validate({"action": {"timing": 2.5}})
-
-
 def test_the_pace_penalty_prices_the_clock_pace_away_from_one() -> None:
     w = 4.0
     env = make(

@@ -64,15 +64,12 @@ def advance_clock(
     """The reference gait's clock over one control step, at ``rates`` ``(..., frame_skip)`` samples per physics
     step from the sample ``rk`` plus the fraction ``rf`` (``(...)`` each): the sample ``k`` and the fraction at the
     start of every physics step, ``(..., frame_skip)`` each, and the clock after the step (``rk``, ``rf``). With
-    rate 1 the fractions stay exactly 0 (no interpolation). A negative rate runs the gait backward, never before
-    its start (sample 0). One function for the single env and the batch."""
+    rate 1 the fractions stay exactly 0 (no interpolation). One function for the single env and the batch."""
     steps = np.cumsum(rates, axis=-1)  # sequential sums, the same order for every caller
     rf = np.asarray(rf)
-    start = -np.asarray(rk, dtype=np.float64)  # the gait's sample 0, relative to rk
     pos = rf[..., None] + np.concatenate([np.zeros_like(steps[..., :1]), steps[..., :-1]], axis=-1)
-    pos = np.maximum(pos, start[..., None])
     whole = np.floor(pos)
-    end = np.maximum(rf + steps[..., -1], start)
+    end = rf + steps[..., -1]
     k: NDArray[np.int64] = np.asarray(rk)[..., None] + whole.astype(np.int64)
     rk_next: NDArray[np.int64] = np.asarray(rk) + np.floor(end).astype(np.int64)
     return k, pos - whole, rk_next, end - np.floor(end)

@@ -88,10 +88,9 @@ class ActionConfig(StrictModel):
     mode: Literal["residual", "pure"] = "residual"
     bound: tuple[Pos, Pos, Pos] = (0.3, 0.3, 0.3)
     #: Residual mode: a 7th action entry changes the rate of the reference gait's clock by up to ± this share
-    #: (0.5: half to one and a half times the gait's pace), so that the policy can step sooner or later; above 1
-    #: the clock can run backward (the gait replayed in reverse: a step back); 0: the gait's own timing and 6
-    #: actions.
-    timing: Annotated[float, Field(ge=0.0, le=2.0)] = 0.0
+    #: (0.5: half to one and a half times the gait's pace), so that the policy can step sooner or later; 0: the
+    #: gait's own timing and 6 actions.
+    timing: Annotated[float, Field(ge=0.0, le=0.9)] = 0.0
     #: Pure mode: the servos' targets move linearly from the last action's to this one's over a control step (a
     #: motion profile, as the XM540's profile settings give), ``feed_forward`` times that slope their reference
     #: velocity (its velocity feed-forward gain); False: each action's targets held with a zero reference velocity,
