@@ -148,15 +148,23 @@ class Push:
 
 
 def draw_pushes(
-    rng: np.random.Generator, n: int, window: tuple[float, float], impulse: tuple[float, float], duration: float
+    rng: np.random.Generator,
+    n: int,
+    window: tuple[float, float],
+    impulse: tuple[float, float],
+    duration: float,
+    backward_share: float = 0.5,
 ) -> tuple[Push, ...]:
     """``n`` pushes at uniform random times in ``window`` (s, the push starts there), impulses uniform in
-    ``impulse`` (N·s) with a random sign, sorted by time."""
+    ``impulse`` (N·s), backward (−x) with probability ``backward_share``, sorted by time."""
     if n == 0 or window[1] <= window[0]:
         return ()
     t0 = np.sort(rng.uniform(window[0], window[1], n))
     mag = rng.uniform(impulse[0], impulse[1], n) if impulse[1] > impulse[0] else np.full(n, impulse[0])
-    sign = rng.choice([-1.0, 1.0], n)
+    if backward_share == 0.5:  # the even draw every seed had before the share existed
+        sign = rng.choice([-1.0, 1.0], n)
+    else:
+        sign = rng.choice([-1.0, 1.0], n, p=[backward_share, 1.0 - backward_share])
     return tuple(Push(float(t), duration, float(m * s)) for t, m, s in zip(t0, mag, sign, strict=True))
 
 
