@@ -87,21 +87,6 @@ def test_trials_draw_new_pushes_from_the_push_range() -> None:
     assert len(set(impulses.tolist())) == 6 and {-1.0, 1.0} <= set(np.sign(impulses).tolist())
 
 
-def test_trials_keep_the_backward_share() -> None:
-    push = {"per_episode": 1, "impulse": {"low": 1.0, "high": 2.0}, "backward_share": 1.0}
-    task = nominal_task(
-        randomization={**NO_RANDOMIZATION.model_dump(), "push": push}, recovery={"trials": 4, "after_s": 0.3}
-    )
-    env = PushRecoveryEnv(task=task, episode_duration=DURATION)
-    _, info = env.reset(seed=2)
-    impulses = [info["recovery"]["push"][1]]
-    for _ in range(3):
-        run_trial(env)
-        _, info = env.reset()
-        impulses.append(info["recovery"]["push"][1])
-    assert len(set(impulses)) == 4 and max(impulses) < 0.0
-
-
 def test_a_walk_that_falls_before_its_push_starts_afresh() -> None:
     env = recovery_env((1.0, 1.0), trials=3)
     _, info = env.reset(seed=0)

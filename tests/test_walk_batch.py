@@ -168,20 +168,6 @@ def test_push_recovery_trials_start_again_from_the_state_before_the_push() -> No
                 np.testing.assert_array_equal(oa, ob)
 
 
-def test_push_recovery_trials_keep_the_backward_share() -> None:
-    push = {"per_episode": 1, "impulse": {"low": 1.0, "high": 2.5}, "duration": 0.1, "backward_share": 1.0}
-    base = _kwargs()["task"].model_dump()
-    kwargs = _kwargs(randomization={**base["randomization"], "push": push}, recovery={"trials": 3, "after_s": 0.3})
-    venv = BatchedCommandWalk(kwargs, 2, nthread=1)
-    venv.seed(5)
-    venv.reset()
-    forces, zero = set(), np.zeros((2, venv.n_act))
-    for _ in range(500):
-        _, _, done, _ = venv.step(zero)
-        forces |= {float(venv.push_force[i, 0]) for i in map(int, np.flatnonzero(done)) if venv.trial[i] > 1}
-    assert len(forces) >= 2 and max(forces) < 0.0  # every retried push backward
-
-
 def test_a_batched_run_validates_on_one_batch_of_the_single_envs_episodes() -> None:
     """``eval_episodes`` validation episodes are one batch, episode ``i`` the single env's seeded ``eval_seed + i``;
     every validation replays them (the batch seeded again after its auto-resets)."""

@@ -305,27 +305,6 @@ def test_a_push_is_the_configured_impulse(robot: RobotConfig) -> None:
     assert {np.sign(p.impulse) for p in pushes} == {-1.0, 1.0}
 
 
-def test_the_backward_share_sets_the_push_directions_and_the_even_share_keeps_every_seed_s_draws() -> None:
-    def signs(share: float, seed: int = 0) -> list[float]:
-        rng = np.random.default_rng(seed)
-        return [np.sign(p.impulse) for p in draw_pushes(rng, 400, (2.0, 10.0), (1.0, 2.0), 0.1, share)]
-
-    assert set(signs(1.0)) == {-1.0} and set(signs(0.0)) == {1.0}
-    assert signs(0.75).count(-1.0) == pytest.approx(300, abs=30)
-    rng = np.random.default_rng(4)  # the draw before the share existed
-    rng.uniform(size=400), rng.uniform(size=400)
-    assert signs(0.5, seed=4) == list(rng.choice([-1.0, 1.0], 400))
-    # the training envs draw their pushes with the config's share
-    task = nominal_task(
-        randomization={**NO_RANDOMIZATION.model_dump(), "push": {"per_episode": 1, "backward_share": 1.0}}
-    )
-    env = make(task)
-    drawn = {env.draw_episode(np.random.default_rng(s)).pushes[0].impulse < 0 for s in range(20)}
-    assert drawn == {True}
-    with pytest.raises(ValueError, match="less than or equal to 1"):
-        WalkTaskConfig.model_validate({"randomization": {"push": {"backward_share": 1.5}}})
-
-
 def test_a_copied_env_steps_on_exactly_as_the_original() -> None:
     """``copy.deepcopy`` of a walking env mid-walk (a snapshot to plan from) and of its Simulator: the copy reads
     its own MjData from then on, and both go on bit for bit alike under the same actions, a push included."""

@@ -286,12 +286,7 @@ class BipedCommandWalkEnv(RobotEnv):
         if t1 <= t0:  # a walk too short for the margin: anywhere in its walking phase
             t1 = gait.t_stop
         pushes = draw_pushes(
-            rng,
-            r.push.per_episode,
-            (t0, t1),
-            (r.push.impulse.low, r.push.impulse.high),
-            r.push.duration,
-            r.push.backward_share,
+            rng, r.push.per_episode, (t0, t1), (r.push.impulse.low, r.push.impulse.high), r.push.duration
         )
         return EpisodeDraw(
             command, friction, mass, motor, payload, incline, min(self.frame_skip, round(latency / self.sim.dt)), pushes

@@ -147,29 +147,16 @@ class Push:
         return self.t0 <= t < self.t0 + self.duration
 
 
-def push_signs(rng: np.random.Generator, n: int | None, backward_share: float = 0.5) -> Any:
-    """Push directions, −1 (backward, against the walk) with probability ``backward_share``, else +1: ``n`` of them,
-    or one float for ``n = None``. The even share draws as every seed did before the share existed."""
-    if backward_share == 0.5:
-        return rng.choice([-1.0, 1.0], n)
-    return rng.choice([-1.0, 1.0], n, p=[backward_share, 1.0 - backward_share])
-
-
 def draw_pushes(
-    rng: np.random.Generator,
-    n: int,
-    window: tuple[float, float],
-    impulse: tuple[float, float],
-    duration: float,
-    backward_share: float = 0.5,
+    rng: np.random.Generator, n: int, window: tuple[float, float], impulse: tuple[float, float], duration: float
 ) -> tuple[Push, ...]:
     """``n`` pushes at uniform random times in ``window`` (s, the push starts there), impulses uniform in
-    ``impulse`` (N·s), backward (−x) with probability ``backward_share``, sorted by time."""
+    ``impulse`` (N·s) with a random sign, sorted by time."""
     if n == 0 or window[1] <= window[0]:
         return ()
     t0 = np.sort(rng.uniform(window[0], window[1], n))
     mag = rng.uniform(impulse[0], impulse[1], n) if impulse[1] > impulse[0] else np.full(n, impulse[0])
-    sign = push_signs(rng, n, backward_share)
+    sign = rng.choice([-1.0, 1.0], n)
     return tuple(Push(float(t), duration, float(m * s)) for t, m, s in zip(t0, mag, sign, strict=True))
 
 

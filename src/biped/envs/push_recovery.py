@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped.envs.command_walk import BipedCommandWalkEnv
-from biped.envs.perturbations import Push, push_signs
+from biped.envs.perturbations import Push
 from biped.envs.walk_config import WalkTaskConfig, as_task
 from biped.errors import ConfigError
 
@@ -64,7 +64,7 @@ class PushRecoveryEnv(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], NDAr
             base.np_random = np.random.default_rng(int(self._rng.integers(2**63)))  # fresh sensor noise
             assert self._push is not None
             p = base.task.randomization.push
-            sign = float(push_signs(self._rng, None, p.backward_share))
+            sign = float(self._rng.choice([-1.0, 1.0]))
             impulse = float(self._rng.uniform(p.impulse.low, p.impulse.high)) * sign
             self._push = Push(self._push.t0, p.duration, impulse)
             self._apply(self._push)

@@ -34,7 +34,6 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvO
 
 from biped.control.hybrid import OBS_SCALE, SENSOR_BLOCKS, advance_clock, ramp_targets
 from biped.envs.command_walk import BipedCommandWalkEnv
-from biped.envs.perturbations import push_signs
 from biped.envs.walk_rewards import WALK_TERM_KEYS
 from biped.errors import ConfigError
 from biped.robot import names
@@ -178,7 +177,7 @@ class BatchedCommandWalk(VecEnv):
         for k in self._TRIAL_ROWS:
             getattr(self, k)[i] = rows[k]
         p, rng = self.template.task.randomization.push, self.rngs[i]
-        sign = float(push_signs(rng, None, p.backward_share))
+        sign = float(rng.choice([-1.0, 1.0]))
         self.push_force[i, 0] = float(rng.uniform(p.impulse.low, p.impulse.high)) * sign / p.duration
         self.trial[i] += 1
         self.ep_return[i], self.ep_length[i], self.ep_start[i] = 0.0, 0, time.perf_counter()

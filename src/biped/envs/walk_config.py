@@ -151,13 +151,11 @@ MAX_PUSH_IMPULSE = 20.0
 
 class PushConfig(StrictModel):
     """Horizontal pushes on the waist: ``per_episode`` of them at uniformly random times of the walking phase, each
-    ``duration`` s long with an impulse drawn from ``impulse`` (N·s), backward (against the walk) with probability
-    ``backward_share``, else forward."""
+    ``duration`` s long with an impulse drawn from ``impulse`` (N·s), forward or backward with equal chance."""
 
     per_episode: Annotated[int, Field(ge=0, le=20)] = 2
     impulse: RangeModel = RangeModel(low=0.0, high=2.5)
     duration: Annotated[float, Field(gt=0.0, le=1.0)] = 0.1
-    backward_share: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
 
     @field_validator("impulse")
     @classmethod
