@@ -14,9 +14,8 @@ actor-critic whose deployed actor never needs what only the simulator knows.
 
 from __future__ import annotations
 
-from typing import Any
-
 import functools
+from typing import Any
 
 import jax
 import numpy as np
