@@ -79,3 +79,46 @@ def test_export_and_onnx_eval_refuse_what_does_not_fit(tmp_path: Path, capsys: p
     side.unlink()
     code, _, err = run_cli(["eval", str(onnx), "--no-video", "--out", str(tmp_path / "e")], capsys)
     assert_one_line_error(code, err, "no sidecar w.json")
+
+
+def test_an_actor_with_past_frames_and_a_critics_truth_deploys(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A policy trained with ``history`` and ``critic_observation``: its ONNX actor takes the actor's entries alone
+    (named, the past frames first), acts as the zip does on the env's observations, and the ROS core, which has no
+    simulator's truth, steps it as the env does."""
+    from biped.envs.command_walk import BipedCommandWalkEnv
+    from biped.envs.walk_config import evaluation_task
+    from biped.rl.algos import read_model_info
+    from biped.ros.policy_loop import PolicyCore
+    from test_policy_node import sensors
+    from test_walk_task import walk_config
+
+    config = walk_config(tmp_path, history=2, critic_observation=["base_velocity", "push_force"])
+    run = tmp_path / "run"
+    code, _, err = run_cli(["train", "--config", str(config), "--out", str(run), "--no-progress"], capsys)
+    assert code == 0, err
+    zip_, onnx = run / "final_model.zip", tmp_path / "hist.onnx"
+    assert run_cli(["export", str(zip_), "--onnx", str(onnx)], capsys)[0] == 0
+    meta = json.loads(onnx.with_suffix(".json").read_text())
+    model, kwargs = load_policy(zip_)
+    frame = kwargs["task"].frame_size()
+    assert meta["input"] == {"name": "obs", "size": 3 * frame, "env_size": 3 * frame + 4}
+    names = [e["name"] for e in meta["observation"]]
+    assert len(names) == 3 * frame
+    assert names[::frame] == ["joint_pos[left_hip]@t-2", "joint_pos[left_hip]@t-1", "joint_pos[left_hip]"]
+    obs = recorded_observations(zip_, 60)
+    expected = np.array([model.predict(o, deterministic=True)[0] for o in obs])
+    np.testing.assert_allclose(OnnxPolicy(onnx).predict(obs)[0], expected, atol=1e-5, rtol=0)
+    core = PolicyCore(zip_, duration=4.0)
+    kw = dict(read_model_info(zip_).env_kwargs)
+    kw["task"] = evaluation_task(kw["task"], speed=core.speed)
+    env = BipedCommandWalkEnv(**kw)
+    o, _ = env.reset(seed=3, options={"speed": core.speed})
+    core.controller.reset(env.gait, core.speed)
+    core.t_policy = 0.0
+    for _ in range(20):
+        t = env.sim.time
+        assert core.step(t, *sensors(env, t)) is not None
+        np.testing.assert_allclose(core.controller.prev_action, model.predict(o, deterministic=True)[0], atol=1e-6)
+        o, *_ = env.step(np.asarray(core.controller.prev_action, np.float32))
