@@ -150,10 +150,9 @@ def observation_entries(env_kwargs: dict[str, Any]) -> list[dict[str, Any]]:
     """Each observation entry: index, name, unit and the scale the env multiplies the quantity by."""
     entries: list[dict[str, Any]] = []
 
-    def add(block: str, items: list[str], unit: str, scale: float = 1.0, when: str = "") -> None:
+    def add(block: str, items: list[str], unit: str, scale: float = 1.0) -> None:
         for item in items:
-            name = f"{block}[{item}]{when}"
-            entries.append({"index": len(entries), "name": name, "unit": unit, "scale": scale})
+            entries.append({"index": len(entries), "name": f"{block}[{item}]", "unit": unit, "scale": scale})
 
     joints = list(names.JOINT_NAMES)
     task = env_kwargs.get("task")
@@ -187,10 +186,9 @@ def observation_entries(env_kwargs: dict[str, Any]) -> list[dict[str, Any]]:
         "clock": (["sin", "cos"], "-"),
         "gait_ref": (joints, "rad"),
     }
-    for lag in range(task.history, -1, -1):  # the past frames, oldest first, then this step's
-        for block in task.observation:
-            its, unit = items[block]
-            add(block, its, unit, OBS_SCALE.get(block, 1.0), f"@t-{lag}" if lag else "")
+    for block in task.observation:
+        its, unit = items[block]
+        add(block, its, unit, OBS_SCALE.get(block, 1.0))
     return entries
 
 
@@ -240,9 +238,7 @@ def export_onnx(model_path: str | Path, out: str | Path) -> tuple[Path, Path]:
     layers, after = actor_layers(model, info.algo, info.backend)
     space: Any = model.action_space
     low, high = np.asarray(space.low, np.float32), np.asarray(space.high, np.float32)
-    env_obs = int(np.prod(model.observation_space.shape or (0,)))
-    task = env_kwargs.get("task")
-    obs_dim = env_obs if task is None else task.actor_observation_size()  # the critic's own entries stay out
+    obs_dim = int(np.prod(model.observation_space.shape or (0,)))
     if layers[0].w.shape[0] != obs_dim or layers[-1].w.shape[1] != low.size:
         raise ModelFileError(f"{model_path}: the actor's layers do not match its spaces")
     onnx_model = build_onnx(layers, after, low, high)
@@ -251,7 +247,7 @@ def export_onnx(model_path: str | Path, out: str | Path) -> tuple[Path, Path]:
         "source": str(model_path),
         "algo": info.algo,
         "backend": info.backend,
-        "input": {"name": "obs", "size": obs_dim, "env_size": env_obs},
+        "input": {"name": "obs", "size": obs_dim},
         "output": {"name": "action", "size": int(low.size), "low": low.tolist(), "high": high.tolist()},
         "control_dt_s": 0.02,
         "observation": observation_entries(env_kwargs),
@@ -293,8 +289,6 @@ class OnnxPolicy:
         except Exception as err:  # onnxruntime raises its own exception types
             raise ModelFileError(f"{p}: not a loadable ONNX model ({type(err).__name__})") from None
         self.obs_size = int(self.meta["input"]["size"])
-        #: The env's observation: the actor's entries, then any that only the critic read in training.
-        self.env_obs_size = int(self.meta["input"].get("env_size", self.obs_size))
 
     @property
     def env_kwargs(self) -> dict[str, Any]:
@@ -304,8 +298,6 @@ class OnnxPolicy:
     def predict(self, obs: Any, deterministic: bool = True) -> tuple[NDArray[np.float32], None]:
         x = np.asarray(obs, dtype=np.float32)
         single = x.ndim == 1
-        if x.shape[-1] == self.env_obs_size:
-            x = x[..., : self.obs_size]
         if x.shape[-1] != self.obs_size:
             raise ModelFileError(f"the ONNX policy takes {self.obs_size} observation entries, got {x.shape[-1]}")
         a = self.session.run(["action"], {"obs": x.reshape(1, -1) if single else x})[0]

@@ -281,7 +281,7 @@ class LiveWalk:
             raise ConfigError(f"biped play shows MuJoCo's simulation (this env runs {env.engine})")
         if not push_impulse > 0:
             raise ConfigError(f"--push must be > 0 N·s (got {push_impulse})")
-        expected = getattr(policy, "env_obs_size", None)  # an ONNX actor: the observation it was trained on
+        expected = getattr(policy, "obs_size", None)  # an ONNX actor: its input size against this env's observation
         given = int(np.prod(env.observation_space.shape or (0,)))
         if expected is not None and expected != given:
             raise ConfigError(f"the policy takes {expected} observation entries, the walking task gives {given}")

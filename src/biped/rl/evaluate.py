@@ -229,7 +229,7 @@ def evaluate(
         env_kwargs["engine"] = engine
     env = make_task_env(env_kwargs).unwrapped
     assert isinstance(env, RobotEnv)
-    expected = getattr(model, "env_obs_size", None)  # an ONNX actor: the observation it was trained on, this env
+    expected = getattr(model, "obs_size", None)  # an ONNX actor: its input size against this env's observation
     given = int(np.prod(env.observation_space.shape or (0,)))
     if expected is not None and expected != given:
         raise ConfigError(f"{model_path}: the policy takes {expected} observation entries, its env gives {given}")

@@ -95,8 +95,6 @@ class PolicyCore:
             gait, self.task.action, self.task.observation, q_lower, q_upper, self.frame_skip, history=self.task.history
         )
         self.controller.reset(gait, self.speed)
-        space = getattr(self.policy, "observation_space", None)  # a model zip's (an ONNX actor takes the actor's)
-        self.critic_only = 0 if space is None else int(np.prod(space.shape)) - self.task.actor_observation_size()
         self.duration, self.transition, self.settle = float(duration), float(transition), float(settle)
         self.t_policy: float | None = None  # simulation time at which the policy takes over
         self.acted = 0  # control steps the policy acted
@@ -138,8 +136,6 @@ class PolicyCore:
                 foot_touch=np.asarray(touch, dtype=float),
             )
         )
-        if self.critic_only:  # entries only the critic read in training: the actor never reads them
-            obs = np.concatenate([obs, np.zeros(self.critic_only, np.float32)])
         action, _ = self.policy.predict(obs, deterministic=True)
         q_refs, qd_refs = self.controller.targets(np.asarray(action, dtype=np.float64).reshape(-1))
         self.acted += 1
