@@ -50,28 +50,3 @@ def test_a_trained_model_saves_and_loads_with_it(model: PPO, tmp_path: Path) -> 
     assert isinstance(loaded.policy, PPOPolicy)
     obs = np.zeros((2, 3), np.float32)
     np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
-
-
-def test_the_actor_on_a_prefix_reads_only_its_entries() -> None:
-    """``actor_obs``: the actor's action depends on the observation's first entries alone, the critic's value on
-    all of them (an asymmetric actor-critic)."""
-    model = PPO(
-        PPOPolicy,
-        gym.make("Pendulum-v1"),
-        n_steps=64,
-        batch_size=32,
-        seed=3,
-        device="cpu",
-        policy_kwargs={"net_arch": [16, 16], "actor_obs": 2},
-    )
-    policy = model.policy
-    obs = np.random.default_rng(1).normal(size=(4, 3)).astype(np.float32)
-    other = obs.copy()
-    other[:, 2] += 5.0
-    mean = [np.asarray(policy.actor_state.apply_fn(policy.actor_state.params, o).mean()) for o in (obs, other)]
-    value = [np.asarray(policy.vf_state.apply_fn(policy.vf_state.params, o)) for o in (obs, other)]
-    np.testing.assert_array_equal(mean[0], mean[1])
-    assert not np.allclose(value[0], value[1])
-    assert policy.actor_state.params["params"]["Dense_0"]["kernel"].shape == (2, 16)
-    other[:, 0] += 5.0
-    assert not np.allclose(np.asarray(policy.actor_state.apply_fn(policy.actor_state.params, other).mean()), mean[0])

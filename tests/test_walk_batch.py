@@ -48,9 +48,9 @@ def _kwargs(**task_update: Any) -> dict[str, Any]:
             "reward": {"power": 0.02, "imitation": 2.0},
         },  # targets alone, the clock running, imitating the reference
         {"action": {"mode": "pure", "bound": [0.8, 1.2, 0.8], "timing": 0.0, "ramp": True, "feed_forward": 0.2}},
-        {"critic_observation": ("base_velocity", "base_height", "push_force", "friction"), "history": 2},
+        {"critic_observation": ("base_velocity", "base_height", "push_force", "friction")},  # the critic's truth
     ],
-    ids=["residual", "pure_power_imitation", "pure_ramp", "residual_critic_history"],
+    ids=["residual", "pure_power_imitation", "pure_ramp", "residual_critic"],
 )
 def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str, Any]) -> None:
     base = _kwargs()["task"].model_dump()

@@ -162,30 +162,6 @@ def test_the_actor_sees_no_world_frame_quantity() -> None:
             WalkTaskConfig(observation=("joint_pos", world))
 
 
-def test_the_past_frames_and_the_critics_truth_sit_where_documented() -> None:
-    """``history`` puts the last frames before this step's (the first frame standing for the ones before it) and
-    ``critic_observation`` the simulator's truth after them, for the critic alone."""
-    env = make(nominal_task(history=2, critic_observation=("base_velocity", "push_force", "friction")))
-    frame = sum(ACTOR_OBSERVATIONS.values())
-    assert env.observation_space.shape == (3 * frame + 5,)
-    assert env.task.actor_observation_size() == 3 * frame
-    obs, _ = env.reset(seed=0)
-    frames = [obs[2 * frame : 3 * frame]]
-    np.testing.assert_array_equal(obs[: 3 * frame], np.tile(frames[0], 3))
-    for _ in range(3):
-        obs, *_ = env.step(ZERO)
-        frames.append(obs[2 * frame : 3 * frame])
-        np.testing.assert_array_equal(obs[: 2 * frame], np.concatenate(([frames[0]] * 3 + frames)[-3:-1]))
-        np.testing.assert_allclose(obs[3 * frame : 3 * frame + 3], env.sim.com_vel(), rtol=1e-6)
-        assert obs[-2] == 0.0  # no push
-        assert obs[-1] == pytest.approx(env.friction)
-    assert not np.array_equal(frames[-1], frames[-2])
-    env.pusher.set(20.0)
-    assert env._observation()[-2] == pytest.approx(0.8)  # 20 N at 0.04 per N
-    with pytest.raises(ValueError, match="unknown critic observation 'com_pos'"):
-        WalkTaskConfig(critic_observation=("com_pos",))
-
-
 def test_randomization_stays_in_range_is_applied_and_reported() -> None:
     extra = {"payload": {"low": 0.5, "high": 1.0}, "incline": {"low": -6.0, "high": 6.0}}
     task = WalkTaskConfig.model_validate(

@@ -103,10 +103,8 @@ class HybridController:
         q_upper: NDArray[np.float64],
         frame_skip: int,
         q_home: NDArray[np.float64] | None = None,
-        history: int = 0,
     ) -> None:
         self.action = action
-        self.history = history
         self.observation_names = tuple(observation)
         self.q_lower, self.q_upper = q_lower, q_upper
         self.frame_skip = frame_skip
@@ -124,7 +122,6 @@ class HybridController:
         self.offset = self.action_offset(np.zeros(names.N_JOINTS))
         self.offset_before = self.offset  # the targets the last action's ramp started from (action.ramp)
         self.prev_action = np.zeros(self.n_actions)
-        self.past: list[NDArray[np.float32]] = []  # the last `history` frames, oldest first (empty: none yet)
 
     @property
     def reference_time(self) -> float:
@@ -188,19 +185,8 @@ class HybridController:
         return np.minimum(np.maximum(q + offsets, self.q_lower), self.q_upper), qd
 
     def observation(self, readings: Readings) -> NDArray[np.float32]:
-        """The actor's observation of this control step: with ``history``, the last ``history`` frames (the first
-        frame after a reset stands for the ones before it), then :meth:`frame`. Call it once per control step."""
-        frame = self.frame(readings)
-        if not self.history:
-            return frame
-        if not self.past:
-            self.past = [frame] * self.history
-        obs = np.concatenate([*self.past, frame])
-        self.past = [*self.past[1:], frame]
-        return obs
-
-    def frame(self, readings: Readings) -> NDArray[np.float32]:
-        """One control step's blocks in order, each scaled by :data:`OBS_SCALE` (the IMU quaternion normalized)."""
+        """The actor's observation: the configured blocks in order, each scaled by :data:`OBS_SCALE` (the IMU
+        quaternion normalized)."""
         parts: list[NDArray[np.float64]] = []
         for name in self.observation_names:
             if name in SENSOR_BLOCKS:

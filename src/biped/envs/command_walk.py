@@ -204,13 +204,7 @@ class BipedCommandWalkEnv(RobotEnv):
         self.command = self.gait.speed
         #: The reference gait, its clock and the action on it (shared with ``biped ros policy``).
         self.controller = HybridController(
-            self.gait,
-            self.task.action,
-            self.obs_names,
-            self.q_lower,
-            self.q_upper,
-            self.frame_skip,
-            history=self.task.history,
+            self.gait, self.task.action, self.obs_names, self.q_lower, self.q_upper, self.frame_skip
         )
         #: The pose the pure action is centred on: the spline walk's standing start.
         self.q_home = self.controller.q_home

@@ -81,7 +81,6 @@ class BatchedCommandWalk(VecEnv):
         self.lead = gains.kd / gains.kp  # s: how far a held target must lead the reference (reference_action)
         self.n_act, self.obs_names = env.n_actions, env.obs_names
         self.critic_names = env.task.critic_observation
-        self.history = env.task.history
         self.max_steps = env.max_steps
         self.healthy_z, self.max_tilt = env.healthy_z_range, env.max_tilt
         self.w, self.w4 = env.task.reward, env.weights
@@ -115,9 +114,6 @@ class BatchedCommandWalk(VecEnv):
         self.ep_return, self.ep_length, self.ep_start = np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n)
         self.last_obs = np.zeros((n, env.observation_space.shape[0]), np.float32)  # type: ignore[index]
         self._actions = np.zeros((n, self.n_act))
-        #: ``task.history``: each env's last frames, oldest first, and whether its episode has shown none yet.
-        self.past = np.zeros((n, self.history, env.task.frame_size()))
-        self.fresh = np.ones(n, dtype=bool)
         #: Push-recovery trials (``task.recovery``): the trial of each env's walk (1 = the walk itself) and what was
         #: kept just before its push (physics rows, task rows, the observation the policy acted on), if it began.
         self.recovery = env.task.recovery
@@ -128,20 +124,7 @@ class BatchedCommandWalk(VecEnv):
     _INFO_KEYS = (*WALK_TERM_KEYS, "fell", "nonfinite", "distance", "friction", "command_mps", "speed_mps")
 
     #: The task's rows that a push-recovery trial restores (with the physics), besides the observation.
-    _TRIAL_ROWS = (
-        "rk",
-        "rf",
-        "rate",
-        "offset",
-        "offset_before",
-        "prev_action",
-        "k",
-        "steps",
-        "x0",
-        "vz_prev",
-        "past",
-        "fresh",
-    )
+    _TRIAL_ROWS = ("rk", "rf", "rate", "offset", "offset_before", "prev_action", "k", "steps", "x0", "vz_prev")
 
     # ------------------------------------------------------------------ episodes
     def _reset_envs(self, ids: Sequence[int] | NDArray[np.int64]) -> None:
@@ -178,7 +161,6 @@ class BatchedCommandWalk(VecEnv):
         self.ep_return[ids], self.ep_length[ids] = 0.0, 0
         self.ep_start[ids] = time.perf_counter()
         self.trial[ids] = 1
-        self.fresh[ids] = True
         for i in ids:
             self._kept[i] = None
 
@@ -313,13 +295,6 @@ class BatchedCommandWalk(VecEnv):
             else:  # gait_ref
                 v = self._reference_angles(rows)
             parts.append(v * OBS_SCALE.get(name, 1.0))
-        if self.history:  # the last frames, oldest first (a fresh episode's first frame stands for the ones before)
-            frame = np.concatenate(parts, axis=1)
-            fresh = self.fresh[rows]
-            self.past[rows[fresh]] = frame[fresh, None, :]
-            self.fresh[rows] = False
-            parts = [self.past[rows].reshape(len(rows), -1), frame]
-            self.past[rows] = np.concatenate([self.past[rows, 1:], frame[:, None, :]], axis=1)
         sim = self.sim
         for name in self.critic_names:  # the critic's own blocks, the simulator's truth
             if name == "base_velocity":

@@ -223,7 +223,6 @@ class WalkTaskConfig(StrictModel):
     reset_noise: Annotated[float, Field(ge=0.0, le=0.2)] = 0.02  # rad, joint angles at reset, U(-x, x)
     recovery: RecoveryConfig | None = None  # None: the walking task itself
     critic_observation: tuple[str, ...] = ()  # CRITIC_OBSERVATIONS blocks the critic sees besides the actor's
-    history: Annotated[int, Field(ge=0, le=10)] = 0  # the actor also sees its last `history` observations
 
     @field_validator("critic_observation")
     @classmethod
@@ -264,15 +263,10 @@ class WalkTaskConfig(StrictModel):
             )
         return self
 
-    def frame_size(self) -> int:
-        """One control step's actor blocks."""
+    def actor_observation_size(self) -> int:
+        """The actor's share of the observation: its blocks, first."""
         sizes = {**ACTOR_OBSERVATIONS, "prev_action": self.action.size}
         return sum(sizes[n] for n in self.observation)
-
-    def actor_observation_size(self) -> int:
-        """The actor's share of the observation, first: the last ``history`` frames (oldest first), then this
-        step's."""
-        return self.frame_size() * (1 + self.history)
 
     def observation_size(self) -> int:
         """The env's observation: the actor's blocks, then the critic's own."""

@@ -14,8 +14,9 @@ actor-critic whose deployed actor never needs what only the simulator knows.
 
 from __future__ import annotations
 
-import functools
 from typing import Any
+
+import functools
 
 import jax
 import numpy as np

@@ -92,7 +92,7 @@ class PolicyCore:
         gait = reference_gait(self.robot, self.task, self.speed, duration)
         q_lower, q_upper = self.robot.joint_lower, self.robot.joint_upper
         self.controller = HybridController(
-            gait, self.task.action, self.task.observation, q_lower, q_upper, self.frame_skip, history=self.task.history
+            gait, self.task.action, self.task.observation, q_lower, q_upper, self.frame_skip
         )
         self.controller.reset(gait, self.speed)
         self.duration, self.transition, self.settle = float(duration), float(transition), float(settle)
