@@ -48,14 +48,12 @@ def _kwargs(**task_update: Any) -> dict[str, Any]:
             "reward": {"power": 0.02, "imitation": 2.0},
         },  # targets alone, the clock running, imitating the reference
         {"action": {"mode": "pure", "bound": [0.8, 1.2, 0.8], "timing": 0.0, "ramp": True, "feed_forward": 0.2}},
-        {"critic_observation": ("base_velocity", "base_height", "push_force", "friction")},  # the critic's truth
     ],
-    ids=["residual", "pure_power_imitation", "pure_ramp", "residual_critic"],
+    ids=["residual", "pure_power_imitation", "pure_ramp"],
 )
 def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str, Any]) -> None:
     base = _kwargs()["task"].model_dump()
-    task = {k: {**base[k], **v} if isinstance(v, dict) else v for k, v in update.items()}
-    residual = "action" not in update
+    task = {k: {**base[k], **v} for k, v in update.items()}
     kwargs, n, seed = _kwargs(**task), 3, 11
     batch = BatchedCommandWalk(kwargs, n, nthread=2)
     singles = [BipedCommandWalkEnv(**kwargs) for _ in range(n)]
@@ -67,7 +65,7 @@ def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str,
     done_seen = truncated_seen = pushed = 0
     for step in range(400):
         # gentle actions walk (and truncate: residuals) or stand (and get pushed: targets), full ones fall
-        scale = (0.2 if residual else 0.05) if step < 250 else 1.0
+        scale = (0.2 if not update else 0.05) if step < 250 else 1.0
         actions = rng.uniform(-scale, scale, (n, batch.n_act)).astype(np.float32)
         out = batch.step(actions)
         obs_b, rew_b, done_b, infos = np.asarray(out[0]), out[1], out[2], list(out[3])
@@ -91,7 +89,7 @@ def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str,
             np.testing.assert_array_equal(batch.sim.qpos[i], mj(env).data.qpos)
             np.testing.assert_array_equal(batch.sim.qvel[i], mj(env).data.qvel)
     assert done_seen > truncated_seen  # episodes fell and were reset
-    if residual:
+    if not update:
         assert truncated_seen >= 1  # and the spline walk under small residuals walked to the end
     assert pushed > 0, (done_seen, truncated_seen)
 

@@ -29,7 +29,7 @@ from biped.envs.perturbations import (
 )
 from biped.envs.randomization import PAPER_FRICTION, FrictionRange
 from biped.envs.robot_env import RobotEnv
-from biped.envs.walk_config import PUSH_FORCE_SCALE, WalkTaskConfig, as_task
+from biped.envs.walk_config import WalkTaskConfig, as_task
 from biped.envs.walk_rewards import WALK_TERM_KEYS, eq4_weights, walk_terms, walk_total
 from biped.errors import ConfigError
 from biped.gait.library import SampledGait, gait_params_for_speed, sampled_gait
@@ -264,24 +264,7 @@ class BipedCommandWalkEnv(RobotEnv):
             sd = getattr(noise, name, 0.0) if name in SENSOR_BLOCKS else 0.0
             if sd > 0:
                 read[name] = read[name] + rng.normal(0.0, sd, read[name].shape)
-        obs = self.controller.observation(Readings(**read))
-        if not self.task.critic_observation:
-            return obs
-        return np.concatenate([obs, self._critic_observation()]).astype(np.float32)
-
-    def _critic_observation(self) -> NDArray[np.float64]:
-        """The critic's own blocks (``task.critic_observation``, the simulator's truth, no noise)."""
-        parts = []
-        for name in self.task.critic_observation:
-            if name == "base_velocity":
-                parts.append(self.sim.com_vel())
-            elif name == "base_height":
-                parts.append(self.sim.waist_pos()[2:3])
-            elif name == "push_force":
-                parts.append(np.array([self.pusher.force * PUSH_FORCE_SCALE]))
-            else:  # friction
-                parts.append(np.array([self.friction]))
-        return np.concatenate(parts)
+        return self.controller.observation(Readings(**read))
 
     # ------------------------------------------------------------------ episodes
     def draw_episode(self, rng: np.random.Generator, speed: float | None = None) -> EpisodeDraw:

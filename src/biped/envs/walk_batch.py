@@ -34,7 +34,6 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvO
 
 from biped.control.hybrid import OBS_SCALE, SENSOR_BLOCKS, advance_clock, ramp_targets
 from biped.envs.command_walk import BipedCommandWalkEnv
-from biped.envs.walk_config import PUSH_FORCE_SCALE
 from biped.envs.walk_rewards import WALK_TERM_KEYS
 from biped.errors import ConfigError
 from biped.robot import names
@@ -80,7 +79,6 @@ class BatchedCommandWalk(VecEnv):
         gains = env.servos.gains
         self.lead = gains.kd / gains.kp  # s: how far a held target must lead the reference (reference_action)
         self.n_act, self.obs_names = env.n_actions, env.obs_names
-        self.critic_names = env.task.critic_observation
         self.max_steps = env.max_steps
         self.healthy_z, self.max_tilt = env.healthy_z_range, env.max_tilt
         self.w, self.w4 = env.task.reward, env.weights
@@ -248,12 +246,10 @@ class BatchedCommandWalk(VecEnv):
         self.rate = rate
         return np.minimum(np.maximum(q + offsets, self.q_lower), self.q_upper), qd
 
-    def _push_forces(self, t: NDArray[np.float64], rows: NDArray[np.int64] | None = None) -> NDArray[np.float64]:
-        """The push on the waists of the envs ``rows`` (None: all) at times ``t`` (N·s / s;
-        :class:`~biped.envs.perturbations.PushApplier`)."""
-        t0, force = (self.push_t0, self.push_force) if rows is None else (self.push_t0[rows], self.push_force[rows])
-        on = (t0 <= t[:, None]) & (t[:, None] < t0 + self.push_duration)
-        return np.where(on, force, 0.0).sum(axis=1)
+    def _push_forces(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The push on each waist at times ``t`` (N·s / s; :class:`~biped.envs.perturbations.PushApplier`)."""
+        on = (self.push_t0 <= t[:, None]) & (t[:, None] < self.push_t0 + self.push_duration)
+        return np.where(on, self.push_force, 0.0).sum(axis=1)
 
     def _readings(self, rows: NDArray[np.int64]) -> dict[str, NDArray[np.float64]]:
         """The sensor blocks of the envs ``rows``, as the robot reads them (no noise)."""
@@ -295,17 +291,6 @@ class BatchedCommandWalk(VecEnv):
             else:  # gait_ref
                 v = self._reference_angles(rows)
             parts.append(v * OBS_SCALE.get(name, 1.0))
-        sim = self.sim
-        for name in self.critic_names:  # the critic's own blocks, the simulator's truth
-            if name == "base_velocity":
-                v = sim.com_vel()[rows]
-            elif name == "base_height":
-                v = sim.waist_pos()[rows, 2:3]
-            elif name == "push_force":
-                v = self._push_forces(sim.time[rows], rows)[:, None] * PUSH_FORCE_SCALE
-            else:  # friction
-                v = self.friction[rows, None]
-            parts.append(v)
         return np.concatenate(parts, axis=1).astype(np.float32)
 
     def _terms(

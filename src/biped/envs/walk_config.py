@@ -31,15 +31,6 @@ ACTOR_OBSERVATIONS: dict[str, int] = {
 #: World-frame quantities a robot cannot measure: refused for the actor (named so that the error says why).
 WORLD_QUANTITIES = ("com_pos", "com_vel", "waist_pos", "waist_linvel", "friction", "distance")
 DEFAULT_OBSERVATION = tuple(ACTOR_OBSERVATIONS)
-#: What only the critic may observe in training (name: size), appended after the actor's blocks: the simulator's
-#: truth that tells the value of a state, read by no actor and so by no deployed policy.
-CRITIC_OBSERVATIONS: dict[str, int] = {
-    "base_velocity": 3,  # the CoM's velocity, world frame, m/s
-    "base_height": 1,  # the waist's height, m
-    "push_force": 1,  # the push on the waist now, N (scaled by 0.04: 1 at 25 N)
-    "friction": 1,  # the floor's friction coefficient this episode
-}
-PUSH_FORCE_SCALE = 0.04  # 1/N: the critic's push_force block
 
 
 class RangeModel(StrictModel):
@@ -222,17 +213,6 @@ class WalkTaskConfig(StrictModel):
     randomization: RandomizationConfig = RandomizationConfig()
     reset_noise: Annotated[float, Field(ge=0.0, le=0.2)] = 0.02  # rad, joint angles at reset, U(-x, x)
     recovery: RecoveryConfig | None = None  # None: the walking task itself
-    critic_observation: tuple[str, ...] = ()  # CRITIC_OBSERVATIONS blocks the critic sees besides the actor's
-
-    @field_validator("critic_observation")
-    @classmethod
-    def _known_critic(cls, names: tuple[str, ...]) -> tuple[str, ...]:
-        for n in names:
-            if n not in CRITIC_OBSERVATIONS:
-                raise ValueError(f"unknown critic observation {n!r}; allowed: {', '.join(CRITIC_OBSERVATIONS)}")
-        if len(set(names)) != len(names):
-            raise ValueError("critic_observation names a block twice")
-        return names
 
     @field_validator("observation")
     @classmethod
@@ -263,14 +243,9 @@ class WalkTaskConfig(StrictModel):
             )
         return self
 
-    def actor_observation_size(self) -> int:
-        """The actor's share of the observation: its blocks, first."""
+    def observation_size(self) -> int:
         sizes = {**ACTOR_OBSERVATIONS, "prev_action": self.action.size}
         return sum(sizes[n] for n in self.observation)
-
-    def observation_size(self) -> int:
-        """The env's observation: the actor's blocks, then the critic's own."""
-        return self.actor_observation_size() + sum(CRITIC_OBSERVATIONS[n] for n in self.critic_observation)
 
 
 def as_task(task: WalkTaskConfig | dict[str, Any] | None) -> WalkTaskConfig:

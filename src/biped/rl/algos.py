@@ -31,7 +31,6 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from biped.configio import validate
 from biped.envs import make_task_env
-from biped.envs.walk_config import as_task
 from biped.errors import BipedError, ConfigError
 from biped.gait.params import GaitParams, load_gait
 from biped.rl.config import ALGOS, BACKENDS, Algo, Backend, NoiseConfig, TrainConfig, VecEnvKind
@@ -179,11 +178,6 @@ def _make_ppo(cfg: TrainConfig, env: VecEnv, tensorboard_log: str | None) -> Bas
         "device": "cpu",
         "verbose": 0,
     }
-    task = cfg.env.env_kwargs().get("task")
-    if task is not None and as_task(task).critic_observation:
-        if cfg.backend != "sbx":
-            raise ConfigError("task.critic_observation needs backend: sbx (its actor reads the actor's blocks alone)")
-        kwargs["policy_kwargs"]["actor_obs"] = as_task(task).actor_observation_size()
     kwargs.update(h.extra)
     try:
         model = algo_classes(cfg.backend)["ppo"](_ppo_policy(cfg.backend), env, **kwargs)

@@ -6,21 +6,14 @@ actor and critic train states (optimizer moments included, flattened on every ca
 and ``predict_all`` takes only the two networks' parameters. Both compute what SBX's do, bit for bit (the same keys,
 the same actions, log-probabilities and values: ``tests/test_sbx_policy.py``), in less time per step
 (``benchmarks/bench_batch.py`` times the training).
-
-With ``actor_obs`` (the walking task's ``critic_observation``), the actor reads only the observation's first
-``actor_obs`` entries, the robot's own sensors and controller state, and the critic reads all of it: an asymmetric
-actor-critic whose deployed actor never needs what only the simulator knows.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-import functools
-
 import jax
 import numpy as np
-from sbx.ppo.policies import Actor
 from sbx.ppo.policies import PPOPolicy as SbxPPOPolicy
 
 
@@ -30,24 +23,9 @@ def _split(key: jax.Array) -> tuple[jax.Array, jax.Array]:
     return new, noise
 
 
-class ActorOnPrefix(Actor):
-    """SBX's actor on the observation's first ``n_obs`` entries (0: all of it)."""
-
-    n_obs: int = 0
-
-    def __call__(self, x: jax.Array) -> Any:
-        return super().__call__(x[..., : self.n_obs] if self.n_obs else x)
-
-
 class PPOPolicy(SbxPPOPolicy):
     """:class:`sbx.ppo.policies.PPOPolicy` with a compiled :meth:`reset_noise` and a :meth:`predict_all` over the
-    parameters alone; with ``actor_obs`` > 0 the actor reads the observation's first ``actor_obs`` entries."""
-
-    def __init__(self, *args: Any, actor_obs: int = 0, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self.actor_obs = actor_obs
-        if actor_obs:
-            self.actor_class = functools.partial(ActorOnPrefix, n_obs=actor_obs)  # type: ignore[assignment]
+    parameters alone."""
 
     def build(self, key: jax.Array, lr_schedule: Any, max_grad_norm: float) -> jax.Array:
         key = super().build(key, lr_schedule, max_grad_norm)
