@@ -100,8 +100,8 @@ def test_sbx_saves_resumes_and_is_evaluated(tmp_path: Path) -> None:
     ("argv", "needle"),
     [
         (["train", "--backend", "jax", "--out", "X"], "--backend: invalid choice: 'jax' (choose from 'sb3', 'sbx')"),
-        (["train", "--envs", "0", "--out", "X"], "--envs must be in [1, 64] (got 0)"),
-        (["train", "--envs", "two", "--out", "X"], "--envs must be an integer in [1, 64]"),
+        (["train", "--envs", "0", "--out", "X"], "--envs must be in [1, 256] (got 0)"),
+        (["train", "--envs", "two", "--out", "X"], "--envs must be an integer in [1, 256]"),
         (["train", "--resume", "X", "--envs", "2"], "--resume DIR takes its config"),
     ],
 )

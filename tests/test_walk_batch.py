@@ -209,7 +209,7 @@ def test_more_validation_episodes_than_a_batch_holds_is_one_line(
 ) -> None:
     out = tmp_path / "run"
     code, _, err = run_cli(
-        ["train", "--config", "configs/walk.yaml", "--set", "eval_episodes=65", "--out", str(out)], capsys
+        ["train", "--config", "configs/walk.yaml", "--set", "eval_episodes=257", "--out", str(out)], capsys
     )
-    assert_one_line_error(code, err, "eval_episodes = 65: a batched run validates on one batch, 1 to 64")
+    assert_one_line_error(code, err, "eval_episodes = 257: a batched run validates on one batch, 1 to 256")
     assert not out.exists()

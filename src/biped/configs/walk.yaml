@@ -4,9 +4,9 @@
 # Not the paper's setup (that is configs/ddpg_paper.yaml, kept as it was): every value here is our choice.
 algo: ppo
 backend: sbx
-n_envs: 16
+n_envs: 128                   # 128 x 64 steps = 8,192 samples per update, in 4 minibatches of 2,048
 vec_env: batch                # the envs as one MuJoCo batch on every core (biped.envs.walk_batch)
-timesteps: 3500000
+timesteps: 6000000
 seed: 0
 env:
   mount: planar
@@ -33,14 +33,14 @@ env:
 hyper:
   learning_rate: 0.0003
   gamma: 0.99
-  batch_size: 512                # PPO minibatch
+  batch_size: 2048               # PPO minibatch
   net_arch: [256, 256]
   activation: tanh
-  ppo: {n_steps: 512, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
-        max_grad_norm: 1.0, log_std_init: -2.0, target_kl: 0.02}   # 8,192 samples per update
+  ppo: {n_steps: 64, n_epochs: 5, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
+        max_grad_norm: 1.0, log_std_init: -2.0, target_kl: 0.02}
 checkpoint_freq: 100000
 keep_buffers: 1
 eval_freq: 100000
-eval_episodes: 64               # validation episodes, four batches (env i from eval_seed + i)
+eval_episodes: 64               # validation episodes, one batch (env i from eval_seed + i)
 eval_seed: 1000000
 torch_threads: 1

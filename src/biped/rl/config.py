@@ -31,7 +31,7 @@ Backend = Literal["sb3", "sbx"]
 VecEnvKind = Literal["dummy", "subproc", "shm", "batch"]
 BACKENDS: tuple[Backend, ...] = ("sb3", "sbx")
 #: Most environments one run may step in parallel.
-MAX_ENVS = 64
+MAX_ENVS = 256
 #: The config each algorithm trains with when no ``--config`` is given.
 DEFAULT_CONFIGS: dict[Algo, Path] = {
     "ddpg": CONFIG_DIR / "ddpg_paper.yaml",
