@@ -1,9 +1,10 @@
 """Training at the physics limit? The walking task's env and training against MuJoCo's batch alone, side by side.
 
-    .venv/bin/python benchmarks/bench_batch.py [--envs 16] [--steps 200] [--repeats 3] [--train-rollouts 4]
+    .venv/bin/python benchmarks/bench_batch.py [--envs N] [--steps 200] [--repeats 3] [--train-rollouts 4]
         [--out docs/data/bench_batch.json] [--figure docs/figures/bench_batch.png]
 
-All on the shipped walking config (``configs/walk.yaml``), ``--envs`` simulations, every core:
+All on the shipped walking config (``configs/walk.yaml``), ``--envs`` simulations (default: the config's
+``n_envs``), every core:
 
 - ``one simulation, one thread``: a plain ``mj_step`` loop, for what the cores could give at best;
 - ``physics limit``: ``mujoco.batch`` stepping the same model, substeps and number of simulations on every core,
@@ -14,7 +15,7 @@ All on the shipped walking config (``configs/walk.yaml``), ``--envs`` simulation
 - training: ``biped train`` (the config's learner, SBX's PPO, with the run's callbacks; no validation in the
   window) on either, in steady state (two rollouts and updates first, to compile), env steps per second over
   ``--train-rollouts`` rollouts and updates; and the pure walking task's (``configs/walk_pure.yaml``: the same
-  model, 128-128 networks) on the batch.
+  model, 128-128 networks, its own 16 envs x 512 steps) on the batch.
 
 Env steps per second, best of ``--repeats`` (the machine is shared: other load only slows a repeat down). Writes
 JSON and a bar figure.
@@ -162,15 +163,16 @@ def train_rate(config: Path, kind: str, n_envs: int, rollouts: int) -> dict[str,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--envs", type=int, default=16)
+    parser.add_argument("--envs", type=int, default=None, help="default: configs/walk.yaml's n_envs")
     parser.add_argument("--steps", type=int, default=200, help="control steps per repeat")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--train-rollouts", type=int, default=4)
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "bench_batch.json")
     parser.add_argument("--figure", type=Path, default=ROOT / "docs" / "figures" / "bench_batch.png")
     args = parser.parse_args()
-    n = args.envs
-    env_kwargs = load_train_config(CONFIG).env.env_kwargs()
+    walk = load_train_config(CONFIG)
+    n = walk.n_envs if args.envs is None else args.envs
+    env_kwargs = walk.env.env_kwargs()
     rows: dict[str, float] = {}
     rows["physics limit (one batch call per control step)"] = physics_limit(n, args.steps, args.repeats, False)
     rows["physics, one batch call per physics step"] = physics_limit(n, args.steps, args.repeats, True)
@@ -182,7 +184,9 @@ def main() -> None:
     rows["DummyVecEnv of single envs, random actions"] = vec_env_rate(dummy, args.steps, args.repeats)
     dummy.close()
     train = {kind: train_rate(CONFIG, kind, n, args.train_rollouts) for kind in ("batch", "dummy")}
-    train["batch, configs/walk_pure.yaml"] = train_rate(PURE_CONFIG, "batch", n, args.train_rollouts)
+    train["batch, configs/walk_pure.yaml"] = train_rate(
+        PURE_CONFIG, "batch", load_train_config(PURE_CONFIG).n_envs, args.train_rollouts
+    )
     rows["PPO training (biped train) on the batched env"] = train["batch"]["steps_per_s"]
     rows["PPO training on DummyVecEnv"] = train["dummy"]["steps_per_s"]
     rows["PPO training, the pure task (128-128 networks)"] = train["batch, configs/walk_pure.yaml"]["steps_per_s"]

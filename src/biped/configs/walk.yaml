@@ -19,7 +19,7 @@ env:
     action: {mode: residual, bound: [0.5, 0.3, 0.3], timing: 0.5}   # rad at |a| = 1 (hip, knee, ankle); clock pace ±50 %
     observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock,
                   gait_ref]
-    reward: {tracking: 1.0, tracking_sigma: 0.15, alive: 0.5, lateral: 10.0, vertical: 2.0, orientation: 2.0,
+    reward: {tracking: 1.0, tracking_sigma: 0.1, alive: 0.5, lateral: 10.0, vertical: 2.0, orientation: 2.0,
              pitch: 1.0, roll: 1.0, yaw: 1.0, vertical_accel: 0.005, control: 0.02, action_rate: 0.02,
              pace: 10.0, power: 0.06}     # pace: per (clock rate - 1)^2; power: per W of |torque x joint speed|
     randomization:
