@@ -2,9 +2,9 @@
 ``models/walk_pure.zip``.
 
 The docs report, on the current physics, no fall in 150 nominal episodes at 0.23, 0.5 and 0 m/s with the speed
-within 10 % of the command (0.03 m/s at 0), and 104 of 200 fresh 2-N·s pushes survived (seeds 5,000,000 on). Here:
+within 10 % of the command (0.03 m/s at 0), and 105 of 200 fresh 2-N·s pushes survived (seeds 5,000,000 on). Here:
 one episode at each speed and the first eight of those pushes, with the bounds set before they were run: no fall
-and the speed bound at each speed, at least 2 of the 8 pushes survived (52 % gives 4.2 on average; 1 or fewer has
+and the speed bound at each speed, at least 2 of the 8 pushes survived (52.5 % gives 4.2 on average; 1 or fewer has
 a chance of about 3 %, and the seeds are fixed, so the test gives the same answer every run). The pure policy
 (docs/pure.md: 135 of 200 pushes, and 0.036 m/s when told to stand, over the 0.03 target): one episode at each
 speed, no fall, the same speed bounds but 0.05 m/s at 0, and at least 3 of the 8 pushes (67.5 % gives 5.4 on
