@@ -592,15 +592,19 @@ def test_the_incline_experiment_is_the_walking_task_plus_payload_and_incline() -
     assert (r1.pop("payload"), r1.pop("incline")) == ({"low": 0.0, "high": 1.0}, {"low": -6.0, "high": 6.0})
     assert (walk.pop("vec_env"), incline.pop("vec_env")) == ("batch", "dummy")  # the batch has neither
     earlier = {  # the earlier recipe, where it differs from the shipped one
+        ("n_envs",): 16,
         ("timesteps",): 2_000_000,
         ("env", "episode_duration"): 20.0,
         ("env", "task", "action", "bound"): (0.3, 0.3, 0.3),
+        ("env", "task", "reward", "tracking_sigma"): 0.15,
         ("env", "task", "reward", "pace"): 0.0,
         ("env", "task", "reward", "power"): 0.0,
         ("env", "task", "randomization", "push", "per_episode"): 2,
         ("env", "task", "randomization", "push", "impulse"): {"low": 0.0, "high": 2.5},
         ("env", "task", "recovery"): None,
+        ("hyper", "batch_size"): 512,
         ("hyper", "ppo", "n_steps"): 128,
+        ("hyper", "ppo", "n_epochs"): 10,
         ("hyper", "ppo", "target_kl"): None,
         ("eval_freq",): 50_000,
         ("eval_episodes",): 5,  # one env after the other: fewer validation episodes than a batch runs at once
