@@ -51,6 +51,12 @@ def _check_supported(env: BipedCommandWalkEnv) -> None:
         raise ConfigError("vec_env: batch has no payload or incline randomization (their ranges must be [0, 0])")
 
 
+def _columns(blocks: Sequence[str], widths: dict[str, int]) -> list[tuple[str, slice]]:
+    """Each block's columns when ``blocks`` are laid side by side."""
+    edges = np.cumsum([0, *(widths[k] for k in blocks)]).tolist()
+    return [(k, slice(a, b)) for k, a, b in zip(blocks, edges[:-1], edges[1:], strict=True)]
+
+
 class BatchedCommandWalk(VecEnv):
     """``n_envs`` walking-task envs as one batch (the keywords of :class:`BipedCommandWalkEnv`, ``nthread`` threads:
     default one per core)."""
@@ -91,10 +97,12 @@ class BatchedCommandWalk(VecEnv):
         noise = env.task.randomization.noise
         noisy = [k for k in self.obs_names if k in SENSOR_BLOCKS and float(getattr(noise, k, 0.0)) > 0]
         read = self._readings(np.arange(n))
-        widths = [read[k].shape[1] for k in noisy]
-        edges = np.cumsum([0, *widths])
-        self._noise_slices = [(k, slice(int(a), int(b))) for k, a, b in zip(noisy, edges[:-1], edges[1:], strict=True)]
-        self._noise_sd = np.repeat([float(getattr(noise, k)) for k in noisy], widths)
+        widths = {**{k: v.shape[1] for k, v in read.items()}, "prev_action": self.n_act, "command": 1, "clock": 2}
+        widths["gait_ref"] = names.N_JOINTS
+        self._noise_slices = _columns(noisy, widths)
+        self._noise_sd = np.repeat([float(getattr(noise, k)) for k in noisy], [widths[k] for k in noisy])
+        self._obs_slices = _columns(self.obs_names, widths)  # each block's columns of the observation
+        self._obs_width = self._obs_slices[-1][1].stop
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
         self.level = np.zeros(n, dtype=np.int64)
         self.command = np.zeros(n)
@@ -170,18 +178,22 @@ class BatchedCommandWalk(VecEnv):
             rows["obs"] = self.last_obs[i].copy()
             self._kept[i] = ({f: v[j : j + 1] for f, v in snaps.items()}, rows)
 
-    def _retry(self, i: int) -> NDArray[np.float32]:
-        """The next trial of env ``i``'s push from its kept state, with a new impulse; its observation."""
-        snap, rows = self._kept[i]  # type: ignore[misc]
-        self.sim.restore([i], snap)
-        for k in self._TRIAL_ROWS:
-            getattr(self, k)[i] = rows[k]
-        p, rng = self.template.task.randomization.push, self.rngs[i]
-        sign = float(rng.choice([-1.0, 1.0]))
-        self.push_force[i, 0] = float(rng.uniform(p.impulse.low, p.impulse.high)) * sign / p.duration
-        self.trial[i] += 1
-        self.ep_return[i], self.ep_length[i], self.ep_start[i] = 0.0, 0, time.perf_counter()
-        obs: NDArray[np.float32] = rows["obs"].copy()
+    def _retry(self, ids: list[int]) -> NDArray[np.float32]:
+        """The next trial of the envs ``ids``' pushes from their kept states, each with a new impulse; their
+        observations."""
+        kept = [self._kept[i] for i in ids]
+        self.sim.restore(ids, {f: np.concatenate([k[0][f] for k in kept]) for f in kept[0][0]})  # type: ignore[index]
+        p = self.template.task.randomization.push
+        obs = np.empty((len(ids), self.last_obs.shape[1]), np.float32)
+        for j, (i, (_, rows)) in enumerate(zip(ids, kept, strict=True)):  # type: ignore[misc]
+            for k in self._TRIAL_ROWS:
+                getattr(self, k)[i] = rows[k]
+            rng = self.rngs[i]
+            sign = float(rng.choice([-1.0, 1.0]))
+            self.push_force[i, 0] = float(rng.uniform(p.impulse.low, p.impulse.high)) * sign / p.duration
+            obs[j] = rows["obs"]
+        self.trial[ids] += 1
+        self.ep_return[ids], self.ep_length[ids], self.ep_start[ids] = 0.0, 0, time.perf_counter()
         return obs
 
     def reference_action(self) -> NDArray[np.float64]:
@@ -247,9 +259,11 @@ class BatchedCommandWalk(VecEnv):
         return np.minimum(np.maximum(q + offsets, self.q_lower), self.q_upper), qd
 
     def _push_forces(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The push on each waist at times ``t`` (N·s / s; :class:`~biped.envs.perturbations.PushApplier`)."""
-        on = (self.push_t0 <= t[:, None]) & (t[:, None] < self.push_t0 + self.push_duration)
-        return np.where(on, self.push_force, 0.0).sum(axis=1)
+        """The push on each waist at the times ``t`` (``(N, n)``), N·s / s
+        (:class:`~biped.envs.perturbations.PushApplier`)."""
+        t0 = self.push_t0[:, None, :]
+        on = (t0 <= t[:, :, None]) & (t[:, :, None] < t0 + self.push_duration)
+        return np.where(on, self.push_force[:, None, :], 0.0).sum(axis=2)
 
     def _readings(self, rows: NDArray[np.int64]) -> dict[str, NDArray[np.float64]]:
         """The sensor blocks of the envs ``rows``, as the robot reads them (no noise)."""
@@ -269,13 +283,14 @@ class BatchedCommandWalk(VecEnv):
         rows = np.arange(self.num_envs) if ids is None else ids
         read = self._readings(rows)
         if self._noise_slices:
-            width = len(self._noise_sd)
-            z = np.stack([self.rngs[i].standard_normal(width) for i in rows]) * self._noise_sd
+            z = np.empty((len(rows), len(self._noise_sd)))
+            for j, i in enumerate(rows):
+                self.rngs[i].standard_normal(out=z[j])
+            z *= self._noise_sd
             for name, cols in self._noise_slices:
                 read[name] = read[name] + z[:, cols]
-        level, rk = self.level[rows], self.rk[rows]
-        parts = []
-        for name in self.obs_names:
+        out = np.empty((len(rows), self._obs_width))
+        for name, cols in self._obs_slices:
             if name in SENSOR_BLOCKS:
                 v = read[name]
                 if name == "imu_quat":
@@ -285,13 +300,17 @@ class BatchedCommandWalk(VecEnv):
             elif name == "command":
                 v = self.command[rows, None]
             elif name == "clock":
-                t = (rk + self.rf[rows]) * self.dt
+                level = self.level[rows]
+                t = (self.rk[rows] + self.rf[rows]) * self.dt
                 phi = 2.0 * np.pi * (((t - self.start[level]) / self.period[level]) % 1.0)
-                v = np.stack([np.sin(phi), np.cos(phi)], axis=1)
+                out[:, cols.start] = np.sin(phi)
+                out[:, cols.start + 1] = np.cos(phi)
+                continue
             else:  # gait_ref
                 v = self._reference_angles(rows)
-            parts.append(v * OBS_SCALE.get(name, 1.0))
-        return np.concatenate(parts, axis=1).astype(np.float32)
+            scale = OBS_SCALE.get(name, 1.0)
+            out[:, cols] = v if scale == 1.0 else v * scale
+        return out.astype(np.float32)
 
     def _terms(
         self,
@@ -373,7 +392,7 @@ class BatchedCommandWalk(VecEnv):
             times[:, 0] = t
             for j in range(1, self.frame_skip):
                 times[:, j] = times[:, j - 1] + self.dt
-            forces = np.stack([self._push_forces(times[:, j]) for j in range(self.frame_skip)], axis=1)
+            forces = self._push_forces(times)
         sim.step_each(q_refs, qd_refs, forces)
         self.k += self.frame_skip
         lo, hi = self.healthy_z
@@ -422,8 +441,8 @@ class BatchedCommandWalk(VecEnv):
         if self.recovery is not None and len(ended):
             trials = self.recovery.trials
             retry = [int(i) for i in ended if self._kept[i] is not None and self.trial[i] < trials]
-            for j in retry:
-                obs[j] = self._retry(j)
+            if retry:
+                obs[retry] = self._retry(retry)
             ended = np.array([i for i in ended if int(i) not in retry], dtype=np.int64)
         if len(ended):
             self._reset_envs(ended)

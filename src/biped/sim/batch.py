@@ -243,7 +243,7 @@ class BatchSimulator:
         xs = np.broadcast_to(np.asarray(x, dtype=float), (len(ids),))
         rows = np.empty((len(ids), self.model.nq))
         for k in range(len(ids)):
-            self._scratch.reset(q[k], x=float(xs[k]), pitch=pitch)
+            self._scratch.place(q[k], x=float(xs[k]), pitch=pitch)
             rows[k] = self._scratch.data.qpos
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
         self.qpos[ids] = rows

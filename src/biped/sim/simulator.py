@@ -113,6 +113,9 @@ class Simulator:
         self._flat = self.terrain.is_flat
         self._servo_ff = servo_ctrl_slices(self.model)[2]
         self.foot_geom_ids = np.array([self.model.geom(f"{names.foot_name(s)}_geom").id for s in names.SIDES])
+        box = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+        #: Each foot box's 8 corners in its own frame, m (for :meth:`lowest_foot_point`).
+        self._foot_corners = [box * self.model.geom_size[g] for g in self.foot_geom_ids]
         self.sole_site_ids = np.array([self.model.site(names.sole_site(s)).id for s in names.SIDES])
         self._touch_adr = np.array([self.model.sensor(names.touch_sensor(s)).adr[0] for s in names.SIDES])
         self._ground_contact_adr = ground_contact_adr(self.model)
@@ -333,6 +336,12 @@ class Simulator:
         """Zero velocities, controls and time, set joint angles and waist pitch, and set the waist height so that
         the lowest corner of either foot touches the floor: no penetration, whatever the pose (the feet are flat
         when ``sum(q_leg) == pitch`` for both legs)."""
+        self.place(q_joints, x, pitch)
+        self.data.qfrc_actuator[:] = 0.0  # no step taken, no motor torque (as the PyBullet engine reads)
+        self.forward()
+
+    def place(self, q_joints: ArrayLike | None = None, x: float = 0.0, pitch: float = 0.0) -> None:
+        """The positions of :meth:`reset` (MuJoCo's defaults otherwise, kinematics only): what a batch reset copies."""
         mujoco.mj_resetData(self.model, self.data)
         q = np.zeros(names.N_JOINTS) if q_joints is None else np.asarray(q_joints, dtype=float)
         self.data.qpos[self.qadr] = q
@@ -345,15 +354,12 @@ class Simulator:
             self.data.qpos[3:7] = [np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0]
         mujoco.mj_kinematics(self.model, self.data)
         self.data.qpos[zi] -= self.lowest_foot_point()
-        self.data.qfrc_actuator[:] = 0.0  # no step taken, no motor torque (as the PyBullet engine reads)
-        self.forward()
 
     def lowest_foot_point(self) -> float:
         """Height of the lowest corner of the two foot boxes, m (negative: inside the floor). Needs current
         kinematics."""
         d, lowest = self.data, np.inf
-        for g in self.foot_geom_ids:
-            corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T * self.model.geom_size[g]
+        for g, corners in zip(self.foot_geom_ids, self._foot_corners, strict=True):
             z = d.geom_xpos[g, 2] + corners @ d.geom_xmat[g].reshape(3, 3)[2]
             lowest = min(lowest, float(z.min()))
         return lowest
