@@ -45,8 +45,8 @@ def _kwargs(**task_update: Any) -> dict[str, Any]:
         {},  # the shipped config: the residual on the spline, the paced clock
         {
             "action": {"mode": "pure", "bound": [0.8, 1.2, 0.8], "timing": 0.0},
-            "reward": {"power": 0.02, "imitation": 2.0, "stand_sigma": 0.05},
-        },  # targets alone, the clock running, imitating the reference, a narrower tracking width at the stand
+            "reward": {"power": 0.02, "imitation": 2.0},
+        },  # targets alone, the clock running, imitating the reference
         {"action": {"mode": "pure", "bound": [0.8, 1.2, 0.8], "timing": 0.0, "ramp": True, "feed_forward": 0.2}},
     ],
     ids=["residual", "pure_power_imitation", "pure_ramp"],

@@ -259,19 +259,6 @@ def test_the_power_penalty_prices_the_servos_mechanical_power() -> None:
         assert info_off["reward_power"] == 0.0 and reward == pytest.approx(reward_off + info["reward_power"])
 
 
-@pytest.mark.parametrize("speed", [0.0, V0])
-def test_the_stand_width_prices_drift_only_when_told_to_stand(speed: float) -> None:
-    sigma, stand = 0.15, 0.05
-    env = make(nominal_task(reward={"tracking": 1.0, "tracking_sigma": sigma, "stand_sigma": stand}))
-    env.reset(seed=0, options={"speed": speed})
-    rng = np.random.default_rng(2)
-    for _ in range(10):
-        _, _, _, _, info = env.step(rng.uniform(-0.5, 0.5, 6).astype(np.float32))
-        width = stand if speed == 0 else sigma
-        error = info["speed_mps"] - info["target_speed_mps"]
-        assert error != 0 and info["reward_tracking"] == pytest.approx(np.exp(-((error / width) ** 2)) * env.control_dt)
-
-
 def test_command_levels_hold_the_spline_gaits_speed() -> None:
     levels = command_levels(0.0, 0.5, 11, V0)
     assert levels[0] == 0.0 and levels[-1] == 0.5 and V0 in levels and len(levels) == 11

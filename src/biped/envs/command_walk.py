@@ -375,7 +375,6 @@ class BipedCommandWalkEnv(RobotEnv):
             self.controller.rate,
             float(np.abs(sim.joint_torque() * sim.joint_vel()).sum()) if self.task.reward.power > 0 else 0.0,
             self._pose_error() if self.task.reward.imitation > 0 else 0.0,
-            self.command,
         )
         self._vz_prev = float(com_vel[2])
         self._track_window(sim.time, x_now)

@@ -106,7 +106,6 @@ class BatchedCommandWalk(VecEnv):
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
         self.level = np.zeros(n, dtype=np.int64)
         self.command = np.zeros(n)
-        self._tracking_sigma = np.full(n, self.w.tracking_sigma)  # m/s, each env's: its command sets it
         self.rk, self.rf, self.rate = np.zeros(n, dtype=np.int64), np.zeros(n), np.ones(n)
         self.offset = np.zeros((n, names.N_JOINTS))
         self.offset_before = np.zeros((n, names.N_JOINTS))
@@ -165,7 +164,6 @@ class BatchedCommandWalk(VecEnv):
         self.k[ids], self.steps[ids] = 0, 0
         self.x0[ids] = sim.com_pos()[ids, 0]
         self.vz_prev[ids] = sim.com_vel()[ids, 2]
-        self._tracking_sigma[ids] = [self.w.tracking_width(float(c)) for c in self.command[ids]]
         self.ep_return[ids], self.ep_length[ids] = 0.0, 0
         self.ep_start[ids] = time.perf_counter()
         self.trial[ids] = 1
@@ -336,7 +334,7 @@ class BatchedCommandWalk(VecEnv):
         else:
             imitation = np.zeros(n)
         rates = {
-            "reward_tracking": w.tracking * np.exp(-(((v - v_target) / self._tracking_sigma) ** 2)),
+            "reward_tracking": w.tracking * np.exp(-(((v - v_target) / w.tracking_sigma) ** 2)),
             "reward_alive": np.where(healthy, w.alive, 0.0),
             "reward_lateral": -w4.lateral * com_vel[:, 1] ** 2,
             "reward_vertical": -w4.vertical * com_vel[:, 2] ** 2,

@@ -118,7 +118,6 @@ class WalkRewardConfig(StrictModel):
 
     tracking: NonNeg = 1.0  # × exp(-(v - v_target)² / sigma²)
     tracking_sigma: Pos = 0.15  # m/s
-    stand_sigma: Pos | None = None  # m/s: the tracking width when the command is to stand (None: tracking_sigma)
     alive: NonNeg = 0.5  # while upright
     lateral: NonNeg = 10.0  # eq. (4) b2, per (m/s)²
     vertical: NonNeg = 2.0  # b3, per (m/s)²
@@ -133,10 +132,6 @@ class WalkRewardConfig(StrictModel):
     power: NonNeg = 0.0  # per W of the servos' mechanical power, Σ|τ·q̇|
     imitation: NonNeg = 0.0  # × exp(-Σ(q - q_ref)² / imitation_sigma²), q_ref the reference gait's angles now
     imitation_sigma: Annotated[float, Field(ge=0.01, le=5.0)] = 0.5  # rad, over the six joints
-
-    def tracking_width(self, command: float) -> float:
-        """The speed tracking's width, m/s, at ``command`` (m/s)."""
-        return self.stand_sigma if command == 0 and self.stand_sigma is not None else self.tracking_sigma
 
 
 class NoiseConfig(StrictModel):

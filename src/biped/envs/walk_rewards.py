@@ -79,15 +79,12 @@ def walk_terms(
     clock_rate: float = 1.0,
     power_w: float = 0.0,
     pose_error: float = 0.0,
-    command: float | None = None,
 ) -> dict[str, float]:
     """Every term, keyed by :data:`WALK_TERM_KEYS` (``power_w``: the servos' mechanical power Σ|τ·q̇|, W;
-    ``pose_error``: Σ(q − q_ref)² over the joints, rad²; ``command``: the commanded speed, m/s, which sets the
-    tracking's width, :meth:`WalkRewardConfig.tracking_width`; None: ``tracking_sigma``)."""
+    ``pose_error``: Σ(q − q_ref)² over the joints, rad²)."""
     da = action - prev_action
-    sigma = cfg.tracking_sigma if command is None else cfg.tracking_width(command)
     rates = {
-        "reward_tracking": cfg.tracking * math.exp(-(((v - v_target) / sigma) ** 2)),
+        "reward_tracking": cfg.tracking * math.exp(-(((v - v_target) / cfg.tracking_sigma) ** 2)),
         "reward_alive": cfg.alive if healthy else 0.0,
         "reward_lateral": rewards.lateral_penalty(w4, com_vel),
         "reward_vertical": rewards.vertical_penalty(w4, com_vel),
