@@ -17,8 +17,9 @@ All on the shipped walking config (``configs/walk.yaml``), ``--envs`` simulation
   ``--train-rollouts`` rollouts and updates; and the pure walking task's (``configs/walk_pure.yaml``: the same
   model, 128-128 networks, its own 16 envs x 512 steps) on the batch.
 
-Env steps per second, best of ``--repeats`` (the machine is shared: other load only slows a repeat down). Writes
-JSON and a bar figure.
+Env steps per second, best of ``--repeats`` (the machine is shared: other load only slows a repeat down). The
+machine's speed also drifts over minutes, so every row is measured between two measurements of the physics limit
+and given as a fraction of the higher. Writes JSON and a bar figure (each row's limit as an outline).
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ import os
 import platform
 import tempfile
 import time
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -174,27 +177,48 @@ def main() -> None:
     n = walk.n_envs if args.envs is None else args.envs
     env_kwargs = walk.env.env_kwargs()
     rows: dict[str, float] = {}
-    rows["physics limit (one batch call per control step)"] = physics_limit(n, args.steps, args.repeats, False)
-    rows["physics, one batch call per physics step"] = physics_limit(n, args.steps, args.repeats, True)
-    rows["physics, one simulation, one thread (mj_step loop)"] = single_thread_rate(args.steps * 4, args.repeats)
+    beside: dict[str, float] = {}  # the physics limit measured just before and just after each row (the higher)
+
+    def limit() -> float:
+        return physics_limit(n, args.steps, args.repeats, False)
+
+    def measure(name: str, rate: Callable[[], float]) -> None:
+        before = limit()
+        rows[name] = rate()
+        beside[name] = max(before, limit())
+
+    measure("physics limit (one batch call per control step)", limit)
+    measure("physics, one batch call per physics step", lambda: physics_limit(n, args.steps, args.repeats, True))
+    measure(
+        "physics, one simulation, one thread (mj_step loop)", lambda: single_thread_rate(args.steps * 4, args.repeats)
+    )
     batched = BatchedCommandWalk(env_kwargs, n)
-    rows["batched env (vec_env: batch), random actions"] = vec_env_rate(batched, args.steps, args.repeats)
+    measure("batched env (vec_env: batch), random actions", lambda: vec_env_rate(batched, args.steps, args.repeats))
     batched.close()
     dummy = make_vec_env(env_kwargs, n, seed=0, kind="dummy")
-    rows["DummyVecEnv of single envs, random actions"] = vec_env_rate(dummy, args.steps, args.repeats)
+    measure("DummyVecEnv of single envs, random actions", lambda: vec_env_rate(dummy, args.steps, args.repeats))
     dummy.close()
-    train = {kind: train_rate(CONFIG, kind, n, args.train_rollouts) for kind in ("batch", "dummy")}
-    train["batch, configs/walk_pure.yaml"] = train_rate(
-        PURE_CONFIG, "batch", load_train_config(PURE_CONFIG).n_envs, args.train_rollouts
+    train: dict[str, dict[str, float]] = {}
+
+    def trained(key: str, config: Path, kind: str, envs: int) -> float:
+        train[key] = train_rate(config, kind, envs, args.train_rollouts)
+        return train[key]["steps_per_s"]
+
+    pure_envs = load_train_config(PURE_CONFIG).n_envs
+    measure("PPO training (biped train) on the batched env", partial(trained, "batch", CONFIG, "batch", n))
+    measure("PPO training on DummyVecEnv", partial(trained, "dummy", CONFIG, "dummy", n))
+    measure(
+        "PPO training, the pure task (128-128 networks)",
+        partial(trained, "batch, configs/walk_pure.yaml", PURE_CONFIG, "batch", pure_envs),
     )
-    rows["PPO training (biped train) on the batched env"] = train["batch"]["steps_per_s"]
-    rows["PPO training on DummyVecEnv"] = train["dummy"]["steps_per_s"]
-    rows["PPO training, the pure task (128-128 networks)"] = train["batch, configs/walk_pure.yaml"]["steps_per_s"]
     rows["PPO updates alone (the batched run's rollouts taking no time)"] = train["batch"]["steps_per_s_update_only"]
-    limit = rows["physics limit (one batch call per control step)"]
-    print(f"| {n} envs, shipped walking config | env steps/s | of the physics limit |\n|---|---|---|")
+    beside["PPO updates alone (the batched run's rollouts taking no time)"] = beside[
+        "PPO training (biped train) on the batched env"
+    ]
+    print(f"| {n} envs, shipped walking config | env steps/s | the physics limit beside it | of that limit |")
+    print("|---|---|---|---|")
     for name, rate in rows.items():
-        print(f"| {name} | {rate:,.0f} | {rate / limit:.2f} |")
+        print(f"| {name} | {rate:,.0f} | {beside[name]:,.0f} | {rate / beside[name]:.2f} |")
     for kind, r in train.items():
         print(f"training, {kind}: rollouts {r['rollout_s']:.2f} s, PPO updates {r['update_s']:.2f} s")
     result: dict[str, Any] = {
@@ -202,7 +226,8 @@ def main() -> None:
         "mujoco": mujoco.__version__,
         "n_envs": n,
         "steps_per_s": rows,
-        "fraction_of_physics_limit": {k: v / limit for k, v in rows.items()},
+        "physics_limit_beside": beside,
+        "fraction_of_physics_limit": {k: v / beside[k] for k, v in rows.items()},
         "training": train,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -210,7 +235,7 @@ def main() -> None:
     fig, ax = plt.subplots(figsize=(8, 3.6))
     names = list(rows)[::-1]
     ax.barh(names, [rows[k] for k in names], color=["C1" if "PPO" in k else "C0" for k in names])
-    ax.axvline(limit, color="k", lw=0.8, ls="--")
+    ax.barh(names, [beside[k] for k in names], color="none", edgecolor="k", lw=0.6)  # the limit beside each
     ax.set_xlabel(f"env steps per second ({n} envs, {os.cpu_count()} cores)")
     fig.tight_layout()
     args.figure.parent.mkdir(parents=True, exist_ok=True)
