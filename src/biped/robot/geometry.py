@@ -14,6 +14,9 @@ from numpy.typing import NDArray
 from biped.robot.config import RobotConfig
 from biped.robot.names import SIDE_SIGN, WAIST, JointKind, Side, link_name
 
+#: The 8 corners of a box with half-sizes 1, one per row (times a box's half-sizes: its corners about its centre).
+BOX_CORNERS: NDArray[np.float64] = np.array(np.meshgrid([-1.0, 1.0], [-1.0, 1.0], [-1.0, 1.0])).reshape(3, -1).T
+
 
 @dataclass(frozen=True)
 class LinkGeometry:

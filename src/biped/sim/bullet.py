@@ -53,7 +53,7 @@ from biped.control.servo import SubstepHook
 from biped.errors import ConfigError
 from biped.robot import names
 from biped.robot.config import RobotConfig
-from biped.robot.geometry import leg_geometry, sole_offset
+from biped.robot.geometry import BOX_CORNERS, leg_geometry, sole_offset
 from biped.robot.mjcf import Mount
 from biped.robot.urdf import to_urdf
 from biped.sim.simulator import CONTACT_THRESHOLD_N, judge_fall
@@ -409,12 +409,11 @@ class BulletSimulator:
     def lowest_foot_point(self) -> float:
         """Height of the lowest corner of the two foot boxes, m (negative: inside the floor)."""
         lowest = np.inf
-        corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
         for k, box in enumerate(self._foot_boxes):
             s = self._link_states()[len(self.link_ids) + k]  # the sole frame has the foot's orientation
             rot = np.array(self._p.getMatrixFromQuaternion(s[5])).reshape(3, 3)
             foot_origin = np.array(s[4]) - rot @ sole_offset(self.robot)
-            z = foot_origin[2] + (corners * box.half_size + box.center) @ rot[2]
+            z = foot_origin[2] + (BOX_CORNERS * box.half_size + box.center) @ rot[2]
             lowest = min(lowest, float(z.min()))
         return lowest
 

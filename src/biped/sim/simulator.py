@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 from biped.control.pid import PIDGains
 from biped.robot import names
 from biped.robot.config import RobotConfig
+from biped.robot.geometry import BOX_CORNERS
 from biped.robot.mjcf import (
     Mount,
     build_model,
@@ -113,9 +114,8 @@ class Simulator:
         self._flat = self.terrain.is_flat
         self._servo_ff = servo_ctrl_slices(self.model)[2]
         self.foot_geom_ids = np.array([self.model.geom(f"{names.foot_name(s)}_geom").id for s in names.SIDES])
-        box = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
         #: Each foot box's 8 corners in its own frame, m (for :meth:`lowest_foot_point`).
-        self._foot_corners = [box * self.model.geom_size[g] for g in self.foot_geom_ids]
+        self._foot_corners = [BOX_CORNERS * self.model.geom_size[g] for g in self.foot_geom_ids]
         self.sole_site_ids = np.array([self.model.site(names.sole_site(s)).id for s in names.SIDES])
         self._touch_adr = np.array([self.model.sensor(names.touch_sensor(s)).adr[0] for s in names.SIDES])
         self._ground_contact_adr = ground_contact_adr(self.model)
