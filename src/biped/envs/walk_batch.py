@@ -97,8 +97,8 @@ class BatchedCommandWalk(VecEnv):
         noise = env.task.randomization.noise
         noisy = [k for k in self.obs_names if k in SENSOR_BLOCKS and float(getattr(noise, k, 0.0)) > 0]
         read = self._readings(np.arange(n))
-        widths = {**{k: v.shape[1] for k, v in read.items()}, "prev_action": self.n_act, "command": 1, "clock": 2}
-        widths["gait_ref"] = names.N_JOINTS
+        widths = {k: v.shape[1] for k, v in read.items()}
+        widths.update(prev_action=self.n_act, command=1, clock=2, gait_ref=names.N_JOINTS)
         self._noise_slices = _columns(noisy, widths)
         self._noise_sd = np.repeat([float(getattr(noise, k)) for k in noisy], [widths[k] for k in noisy])
         self._obs_slices = _columns(self.obs_names, widths)  # each block's columns of the observation
@@ -303,9 +303,7 @@ class BatchedCommandWalk(VecEnv):
                 level = self.level[rows]
                 t = (self.rk[rows] + self.rf[rows]) * self.dt
                 phi = 2.0 * np.pi * (((t - self.start[level]) / self.period[level]) % 1.0)
-                out[:, cols.start] = np.sin(phi)
-                out[:, cols.start + 1] = np.cos(phi)
-                continue
+                v = np.stack([np.sin(phi), np.cos(phi)], axis=1)
             else:  # gait_ref
                 v = self._reference_angles(rows)
             scale = OBS_SCALE.get(name, 1.0)
