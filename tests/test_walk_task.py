@@ -414,6 +414,24 @@ def walk_config(tmp_path: Path, config: str = "walk", **task: Any) -> Path:
     return path
 
 
+def test_the_batch_runs_episode_rows_sum_their_reward_terms(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """episodes.csv of a batched run (the shipped config's ``vec_env: batch``): a row per finished episode, whose
+    reward-term columns (the batch's ``episode_terms``) add up to its return."""
+    config = walk_config(tmp_path)
+    data = yaml.safe_load(config.read_text())
+    data.update({"timesteps": 640, "checkpoint_freq": 10**6, "eval_freq": 10**6})  # 6.4 s of each env's time
+    config.write_text(yaml.safe_dump(data))
+    run = tmp_path / "run"
+    code, _, err = run_cli(["train", "--config", str(config), "--out", str(run), "--no-progress"], capsys)
+    assert code == 0, err
+    header, *rows = (run / "episodes.csv").read_text().splitlines()
+    assert len(rows) >= 2
+    for line in rows:
+        vals = dict(zip(header.split(","), map(float, line.split(",")), strict=True))
+        assert vals["episode_return"] == pytest.approx(sum(vals[k] for k in WALK_TERM_KEYS), rel=1e-5, abs=1e-4)
+        assert vals["reward_alive"] > 0
+
+
 @pytest.mark.parametrize("name", ["walk", "walk_pure"])
 def test_the_same_command_and_seed_train_the_same_weights(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str

@@ -59,10 +59,34 @@ def seed_everything(seed: int, torch_threads: int = 1) -> None:
     set_random_seed(seed)
 
 
+class EpisodeTerms(gym.Wrapper[Any, Any, Any, Any]):
+    """The info of an episode's last step also holds ``episode_terms``: the episode's sum of every reward term (the
+    info's ``reward_*`` values), as the batched walking task gives it (:mod:`biped.envs.walk_batch`)."""
+
+    def __init__(self, env: gym.Env[Any, Any]) -> None:
+        super().__init__(env)
+        self._sums: dict[str, float] = {}
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        self._sums = {}
+        return self.env.reset(**kwargs)
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        sums = self._sums
+        for key, value in info.items():
+            if key.startswith("reward_"):
+                sums[key] = sums.get(key, 0.0) + float(value)
+        if terminated or truncated:
+            info["episode_terms"] = dict(sums)
+        return obs, reward, terminated, truncated, info
+
+
 def make_env(env_kwargs: dict[str, Any], render_mode: str | None = None) -> gym.Env[Any, Any]:
-    """The task's env (``biped/BipedWalk-v0``, or the walking task's when the keywords carry a ``task``) wrapped in
-    SB3's :class:`Monitor` (episode return and length)."""
-    return Monitor(make_task_env(env_kwargs, render_mode))
+    """The task's env (``biped/BipedWalk-v0``, or the walking task's when the keywords carry a ``task``) with the
+    episode's reward-term sums in its last info (:class:`EpisodeTerms`), wrapped in SB3's :class:`Monitor` (episode
+    return and length)."""
+    return Monitor(EpisodeTerms(make_task_env(env_kwargs, render_mode)))
 
 
 def _worker_env(env_kwargs: dict[str, Any]) -> gym.Env[Any, Any]:
