@@ -62,7 +62,7 @@ def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str,
     obs_s = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(singles)])
     np.testing.assert_allclose(obs_b, obs_s, atol=1e-6)
     rng = np.random.default_rng(0)
-    done_seen = truncated_seen = pushed = walked = 0
+    done_seen = truncated_seen = pushed = 0
     sums: list[dict[str, float]] = [{} for _ in range(n)]  # each single env's episode sums so far
     for step in range(400):
         # gentle actions walk (and truncate: residuals) or stand (and get pushed: targets), full ones fall
@@ -80,6 +80,7 @@ def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str,
                 assert column[key] == info[key]
             for key in (*WALK_TERM_KEYS, "speed_mps"):
                 np.testing.assert_allclose(column[key], info[key], rtol=1e-6, atol=1e-9, err_msg=key)
+            for key in WALK_TERM_KEYS:
                 sums[i][key] = sums[i].get(key, 0.0) + info[key]
             np.testing.assert_allclose(column["distance"], info["distance"], atol=1e-12)
             if not (terminated or truncated):
@@ -90,11 +91,6 @@ def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str,
                     assert infos[i][key] == info[key]
                 for key in (*WALK_TERM_KEYS, "speed_mps", "distance"):
                     np.testing.assert_allclose(infos[i][key], info[key], rtol=1e-6, atol=1e-9, err_msg=key)
-                if info["walking_speed_mps"] is None:
-                    assert infos[i]["walking_speed_mps"] is None
-                else:
-                    np.testing.assert_allclose(infos[i]["walking_speed_mps"], info["walking_speed_mps"], atol=1e-9)
-                    walked += 1
                 for key in WALK_TERM_KEYS:  # the episode's sum of each term
                     np.testing.assert_allclose(infos[i]["episode_terms"][key], sums[i].pop(key), atol=1e-9)
                 truncated_seen += truncated
@@ -108,24 +104,6 @@ def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str,
     if not update:
         assert truncated_seen >= 1  # and the spline walk under small residuals walked to the end
     assert pushed > 0, (done_seen, truncated_seen)
-    assert walked > 0  # episodes that reached their walking phase: its speed
-
-
-def test_options_fix_each_envs_command_at_the_next_reset() -> None:
-    """``set_options([{"speed": v}, ...])`` gives env ``i`` the command ``v`` at the next reset, as the single env's
-    ``reset(options=...)``; a speed that is not a command level is one line."""
-    kwargs = _kwargs()
-    batch = BatchedCommandWalk(kwargs, 3, nthread=1)
-    levels = batch.template.speeds
-    batch.seed(3)
-    batch.set_options([{"speed": levels[-1]}, {}, {"speed": levels[0]}])
-    batch.reset()
-    single = BipedCommandWalkEnv(**kwargs)
-    single.reset(seed=4)
-    assert batch.command.tolist() == [levels[-1], single.command, levels[0]]
-    batch.set_options({"speed": 0.123})
-    with pytest.raises(ConfigError, match=r"speed = 0\.123: a batched env's command is one of its levels"):
-        batch.reset()
 
 
 @pytest.mark.parametrize(

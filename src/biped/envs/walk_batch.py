@@ -79,7 +79,6 @@ class BatchedCommandWalk(VecEnv):
         self.period = np.array([g.params.period for g in levels])
         self.start = np.array([g.params.start_duration for g in levels])
         self.waist_x0 = np.array([g.waist_x0 for g in levels])
-        self.window = np.array([(g.t_start, g.t_stop) for g in levels])  # (levels, 2): the walking phase, s
         self.bound = env.controller.bound
         self.q_lower, self.q_upper = env.q_lower, env.q_upper
         self.q_home = env.controller.q_home
@@ -114,9 +113,6 @@ class BatchedCommandWalk(VecEnv):
         self.k, self.steps = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         self.latency = np.zeros(n, dtype=np.int64)
         self.x0, self.vz_prev = np.zeros(n), np.zeros(n)
-        #: CoM x and time when the walking phase opened and last seen before it closed (NaN before it opens): the
-        #: walking speed, as :meth:`BipedCommandWalkEnv.walking_speed`.
-        self.window_x, self.window_t = np.full((n, 2), np.nan), np.zeros((n, 2))
         self.friction = np.zeros(n)
         pushes = max(1, env.task.randomization.push.per_episode)
         self.push_t0, self.push_force = np.full((n, pushes), np.inf), np.zeros((n, pushes))
@@ -139,25 +135,17 @@ class BatchedCommandWalk(VecEnv):
     _INFO_KEYS = (*WALK_TERM_KEYS, "fell", "nonfinite", "distance", "speed_mps")
 
     #: The task's rows that a push-recovery trial restores (with the physics), besides the observation.
-    _TRIAL_ROWS = (
-        "rk", "rf", "rate", "offset", "offset_before", "prev_action", "k", "steps", "x0", "vz_prev", "window_x",
-        "window_t",
-    )  # fmt: skip
+    _TRIAL_ROWS = ("rk", "rf", "rate", "offset", "offset_before", "prev_action", "k", "steps", "x0", "vz_prev")
 
     # ------------------------------------------------------------------ episodes
-    def _reset_envs(self, ids: Sequence[int] | NDArray[np.int64], speeds: Sequence[float | None] = ()) -> None:
-        """New episodes for the envs ``ids``: each draws from its own generator as the single env does (``speeds``:
-        the command of each, where not None; each one of the task's command levels)."""
+    def _reset_envs(self, ids: Sequence[int] | NDArray[np.int64]) -> None:
+        """New episodes for the envs ``ids``: each draws from its own generator as the single env does."""
         env, sim = self.template, self.sim
         ids = list(ids)
         poses, masses, motors = [], [], []
-        for j, i in enumerate(ids):
+        for i in ids:
             rng = self.rngs[i]
-            speed = speeds[j] if j < len(speeds) else None
-            if speed is not None and speed not in self._level_of:
-                levels = ", ".join(f"{v:g}" for v in env.speeds)
-                raise ConfigError(f"speed = {speed}: a batched env's command is one of its levels ({levels})")
-            draw = env.draw_episode(rng, speed)
+            draw = env.draw_episode(rng)
             lvl = self._level_of[draw.command]
             self.level[i], self.command[i], self.friction[i] = lvl, draw.command, draw.friction
             masses.append(draw.mass_scale)
@@ -181,7 +169,6 @@ class BatchedCommandWalk(VecEnv):
         self.k[ids], self.steps[ids] = 0, 0
         self.x0[ids] = sim.com_pos()[ids, 0]
         self.vz_prev[ids] = sim.com_vel()[ids, 2]
-        self.window_x[ids], self.window_t[ids] = np.nan, 0.0
         self.ep_return[ids], self.ep_length[ids], self.ep_terms[ids] = 0.0, 0, 0.0
         self.ep_start[ids] = time.perf_counter()
         self.trial[ids] = 1
@@ -277,23 +264,6 @@ class BatchedCommandWalk(VecEnv):
         self.rate = rate
         return np.minimum(np.maximum(q + offsets, self.q_lower), self.q_upper), qd
 
-    def _track_window(self, x: NDArray[np.float64]) -> None:
-        """:meth:`BipedCommandWalkEnv._track_window` of every env, at the simulation time now."""
-        t = self.sim.time
-        t0, t1 = self.window[self.level].T
-        opening = np.isnan(self.window_x[:, 0]) & (t >= t0)
-        self.window_x[opening, 0], self.window_t[opening, 0] = x[opening], t[opening]
-        inside = ~np.isnan(self.window_x[:, 0]) & (t <= t1)
-        self.window_x[inside, 1], self.window_t[inside, 1] = x[inside], t[inside]
-
-    def walking_speed(self) -> NDArray[np.float64]:
-        """Each env's mean CoM speed over its walking phase so far (NaN before it opens), m/s."""
-        dx = self.window_x[:, 1] - self.window_x[:, 0]
-        dt = self.window_t[:, 1] - self.window_t[:, 0]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            speed: NDArray[np.float64] = np.where(dt > 0, dx / dt, np.nan)
-        return speed
-
     def _push_forces(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
         """The push on each waist at the times ``t`` (``(N, n)``), N·s / s
         (:class:`~biped.envs.perturbations.PushApplier`)."""
@@ -388,10 +358,9 @@ class BatchedCommandWalk(VecEnv):
         for i, seed in enumerate(self._seeds):
             if seed is not None:
                 self.rngs[i] = seeding.np_random(seed)[0]
-        speeds = [options.get("speed") for options in self._options]  # VecEnv.set_options: this reset's only
         self._reset_seeds()
         self._reset_options()
-        self._reset_envs(range(self.num_envs), speeds)
+        self._reset_envs(range(self.num_envs))
         self.last_obs = self._observation()
         self.reset_infos = [{} for _ in range(self.num_envs)]
         return self.last_obs.copy()
@@ -439,7 +408,6 @@ class BatchedCommandWalk(VecEnv):
         x_now = sim.com_pos()[:, 0]
         v = (x_now - x_before) / self.control_dt
         v_target = (self.COM[self.level, np.minimum(self.k, last)] - com_before) / self.control_dt
-        self._track_window(x_now)
         terms = self._terms(v, v_target, com_vel, rpy, a, prev, healthy)
         self.vz_prev = com_vel[:, 2].copy()
         reward = np.zeros(n)
@@ -462,12 +430,10 @@ class BatchedCommandWalk(VecEnv):
         self.step_info = columns
         infos: list[dict[str, Any]] = [{} for _ in range(n)]
         ended = np.flatnonzero(done)
-        walking = self.walking_speed().tolist()
         now = time.perf_counter()
         for i in ended:
             info = infos[i] = {k: columns[k][i].item() for k in self._INFO_KEYS}
             info.update(friction=float(self.friction[i]), command_mps=float(self.command[i]))
-            info["walking_speed_mps"] = walking[i] if np.isfinite(walking[i]) else None
             info["episode_terms"] = dict(zip(WALK_TERM_KEYS, self.ep_terms[i].tolist(), strict=True))
             if self.recovery is not None:
                 info["trial"] = int(self.trial[i])  # the trial that episode was

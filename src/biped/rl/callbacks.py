@@ -22,7 +22,6 @@ from tqdm import tqdm
 from biped.envs.rewards import TERM_KEYS
 from biped.io import atomic_write_bytes
 from biped.rl.algos import save_model
-from biped.rl.selection import NominalValidation, NominalWalks, Rank
 
 
 def episode_columns(term_keys: tuple[str, ...] = TERM_KEYS) -> tuple[str, ...]:
@@ -177,23 +176,10 @@ class FixedSeedEvalCallback(EvalCallback):
     own copy, without the wall times and falls, goes to ``.sb3_evaluations.npz``. A kill between two writes of the
     same file, or in the middle of one, could otherwise leave evaluations without their wall time (and the arrays
     of unequal length once the run resumed) or a file that no longer loads. Evaluations a file holds without a wall
-    time or falls (a run from before they were recorded) keep NaN for them.
+    time or falls (a run from before they were recorded) keep NaN for them."""
 
-    With ``nominal`` (``selection.rule: specs``, :mod:`biped.rl.selection`) every evaluation also walks the nominal
-    validation walks (``walk_speeds`` per command and ``walk_falls`` in ``evaluations.npz``, ``walk_commands``
-    once), and ``best_model_save_path`` gets the best model by that rule, not by return alone."""
-
-    def __init__(
-        self, eval_env: VecEnv, eval_seed: int, nominal: NominalValidation | None = None, **kwargs: Any
-    ) -> None:
+    def __init__(self, eval_env: VecEnv, eval_seed: int, **kwargs: Any) -> None:
         super().__init__(eval_env, **kwargs)
-        self.nominal = nominal
-        self.best_path: Path | None = None
-        if nominal is not None and self.best_model_save_path is not None:  # saved here, by the rule's rank
-            self.best_path = Path(self.best_model_save_path) / "best_model.zip"
-            self.best_model_save_path = None
-        self.walks: list[NominalWalks] = []
-        self.best_rank: Rank | None = None
         self.npz_path: str | None = None if self.log_path is None else self.log_path + ".npz"
         if self.log_path is not None:  # where SB3's base class saves its own record: never read
             self.log_path = str(Path(self.log_path).with_name(".sb3_evaluations"))
@@ -219,43 +205,14 @@ class FixedSeedEvalCallback(EvalCallback):
                 self.evaluations_wall = wall + [float("nan")] * (n - len(wall))
                 self.evaluations_fell = fell + [[float("nan")] * self.n_eval_episodes] * (n - len(fell))
                 self._wall0 = max((w for w in wall if np.isfinite(w)), default=0.0)
-                if self.nominal is not None and "walk_speeds" in old:
-                    commands = tuple(float(c) for c in old["walk_commands"])
-                    self.walks = [
-                        NominalWalks(commands, tuple(float(v) for v in speeds), int(falls))
-                        for speeds, falls in zip(old["walk_speeds"][keep], old["walk_falls"][keep], strict=True)
-                    ]
             if self.evaluations_results:
                 self.best_mean_reward = float(max(np.mean(r) for r in self.evaluations_results))
-            if self.nominal is not None and self.walks:
-                results = self.evaluations_results[-len(self.walks) :]
-                self.best_rank = max(self._rank(w, r) for w, r in zip(self.walks, results, strict=True))
 
     def _on_training_start(self) -> None:
         self._t0 = time.time()
 
     def _on_training_end(self) -> None:
-        self.eval_env.close()  # the validation envs are this callback's own: made for the run, closed with it
-        if self.nominal is not None:
-            self.nominal.close()
-
-    def _rank(self, walks: NominalWalks, results: list[float]) -> Rank:
-        assert self.nominal is not None
-        return walks.rank(float(np.mean(results)), self.nominal.cfg)
-
-    def _select(self) -> None:
-        """The nominal walks of the model just validated; it becomes the best model if it ranks higher."""
-        assert self.nominal is not None
-        walks = self.nominal.run(self.model)
-        self.walks.append(walks)
-        for command, speed in zip(walks.commands, walks.speeds, strict=True):
-            self.logger.record(f"eval/walk_speed_{command:g}", speed)
-        self.logger.record("eval/walk_falls", walks.falls)
-        self.logger.record("eval/meets_targets", float(walks.meets(self.nominal.cfg)))
-        rank = self._rank(walks, self.evaluations_results[-1])
-        if self.best_path is not None and (self.best_rank is None or rank > self.best_rank):
-            save_model(self.model, self.best_path)
-        self.best_rank = rank if self.best_rank is None else max(rank, self.best_rank)
+        self.eval_env.close()  # the validation env is this callback's own: made for the run, closed with it
 
     def _on_step(self) -> bool:
         if not (self.eval_freq > 0 and self.n_calls % self.eval_freq == 0):
@@ -266,24 +223,18 @@ class FixedSeedEvalCallback(EvalCallback):
         with warnings.catch_warnings():  # a batch's returns are the env's own sums: no Monitor to read them from
             warnings.filterwarnings("ignore", "Evaluation environment is not wrapped with a ``Monitor``")
             keep_going = super()._on_step()
-        if len(self.evaluations_timesteps) > n and self.nominal is not None:
-            self._select()
         if len(self.evaluations_timesteps) > n and self.npz_path is not None:
             self.evaluations_wall.append(self._wall0 + time.time() - self._t0)
             self.evaluations_fell.append(self._fell)
-            arrays: dict[str, Any] = {
-                "timesteps": self.evaluations_timesteps,
-                "results": self.evaluations_results,
-                "ep_lengths": self.evaluations_length,
-                "wall_s": self.evaluations_wall,
-                "fell": self.evaluations_fell,
-            }
-            if self.walks:
-                arrays["walk_commands"] = self.walks[-1].commands
-                arrays["walk_speeds"] = [w.speeds for w in self.walks]
-                arrays["walk_falls"] = [w.falls for w in self.walks]
             buf = io.BytesIO()
-            np.savez(buf, **arrays)
+            np.savez(
+                buf,
+                timesteps=self.evaluations_timesteps,
+                results=self.evaluations_results,
+                ep_lengths=self.evaluations_length,
+                wall_s=self.evaluations_wall,
+                fell=self.evaluations_fell,
+            )
             atomic_write_bytes(self.npz_path, buf.getvalue())
         return keep_going
 

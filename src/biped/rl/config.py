@@ -208,21 +208,6 @@ class WarmStartConfig(StrictModel):
     batch_size: Annotated[int, Field(ge=16, le=65_536)] = 512
 
 
-class SelectionConfig(StrictModel):
-    """Which of a run's validated models is its best (``eval/best_model.zip``). ``return``: the highest mean
-    validation return. ``specs``: the walking task's targets first. At every validation the model also walks
-    ``episodes`` nominal walks (no push, no randomization but the floor's friction, the validation seeds) at each of
-    the commands ``low``, the reference gait's speed and ``high``; it meets them with no fall and every command's
-    mean walking speed within ``speed_tolerance`` of it (``stand_tolerance`` m/s of the stand). The best model is the
-    highest validation return among those that meet them; until one does, the one with the fewest falls, then the
-    smallest worst speed error in tolerances (:mod:`biped.rl.selection`)."""
-
-    rule: Literal["return", "specs"] = "return"
-    episodes: Annotated[int, Field(ge=1, le=64)] = 8  # nominal walks per command, one batch
-    speed_tolerance: Annotated[float, Field(gt=0.0, le=1.0)] = 0.1  # of the command
-    stand_tolerance: Annotated[float, Field(gt=0.0, le=0.5)] = 0.03  # m/s, at the command 0
-
-
 class TrainConfig(StrictModel):
     """One training run."""
 
@@ -241,7 +226,6 @@ class TrainConfig(StrictModel):
     eval_freq: PosInt = 25_000  # steps between evaluations on fixed seeds; rounded up to a multiple of n_envs
     eval_episodes: PosInt = 5
     eval_seed: Annotated[int, Field(ge=0)] = 1_000_000  # seed of the first evaluation episode, every time
-    selection: SelectionConfig = SelectionConfig()  # which validated model is the run's best
     torch_threads: PosInt = 1  # PyTorch threads; 1 also makes JAX (sbx) compute on one thread
     # Start from this policy's weights instead of a fresh network (fine-tuning): a model zip's path, or the name of
     # a shipped one in biped/models (``walk.zip``). Same algorithm, backend, observation and action spaces.
@@ -264,14 +248,6 @@ class TrainConfig(StrictModel):
         if self.vec_env == "batch" and self.eval_episodes > MAX_ENVS:
             raise ValueError(
                 f"eval_episodes = {self.eval_episodes}: a batched run validates on one batch, 1 to {MAX_ENVS} episodes"
-            )
-        return self
-
-    @model_validator(mode="after")
-    def _specs_need_the_batched_walking_task(self) -> TrainConfig:
-        if self.selection.rule == "specs" and (self.env.task is None or self.vec_env != "batch"):
-            raise ValueError(
-                "selection.rule: specs validates the walking task on a batch (needs env.task and vec_env: batch)"
             )
         return self
 

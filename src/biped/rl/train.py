@@ -9,8 +9,7 @@ Run folder layout (``--out DIR``)::
     DIR/checkpoints/step_N.zip   the model every checkpoint_freq steps, on Ctrl-C/SIGTERM and at the end
     DIR/checkpoints/replay_buffer_N.pkl   the replay buffer beside it (only the newest keep_buffers are kept)
     DIR/eval/evaluations.npz     fixed-seed evaluations (SB3 EvalCallback format)
-    DIR/eval/best_model.zip      the best model so far (``selection``: by mean evaluation return, or by the
-                                 walking task's targets first, biped.rl.selection)
+    DIR/eval/best_model.zip      the model with the best mean evaluation return so far
     DIR/final_model.zip          the model when the run reached its step budget
 
 No observation or reward normalization is used (the paper has none), so there are no statistics to checkpoint.
@@ -61,7 +60,6 @@ from biped.rl.callbacks import (
 )
 from biped.rl.config import ON_POLICY, TrainConfig, init_model_path, load_train_config, save_config
 from biped.rl.provenance import PROVENANCE_ATTR, command_line, provenance
-from biped.rl.selection import NominalValidation
 from biped.rl.signals import graceful_stop
 
 CONFIG_FILE = "config.yaml"
@@ -174,7 +172,6 @@ def _callbacks(
         FixedSeedEvalCallback(
             validation_env(cfg),
             eval_seed=cfg.eval_seed,
-            nominal=NominalValidation(cfg) if cfg.selection.rule == "specs" else None,
             n_eval_episodes=cfg.eval_episodes,
             eval_freq=-(-cfg.eval_freq // cfg.n_envs),  # SB3 counts callback calls: one per vector step
             log_path=str(out / "eval"),
