@@ -121,7 +121,7 @@ def test_the_reference_action_leads_the_reference_and_walks_it(ramp: dict[str, A
         inside = np.abs((target - batch.q_home) / batch.bound) < 1.0
         np.testing.assert_allclose((batch.q_home + a * batch.bound)[inside], target[inside], atol=1e-12)
         _, _, done, infos = batch.step(a.astype(np.float32))
-        assert not done.any() and not any(i["fell"] for i in infos)
+        assert not done.any() and not batch.step_info["fell"].any() and all(i == {} for i in infos)
         e = batch.sim.joint_pos() - batch.Q[batch.level, batch.rk]
         worst = max(worst, float(np.abs(e).max()))
     assert worst < 0.07  # rad
