@@ -423,7 +423,7 @@ class BatchedCommandWalk(VecEnv):
         self.ep_return += reward
         self.ep_length += 1
         # What the single env's info holds, a column per key over the envs; an env's info is a dict of Python
-        # values only where its episode ends (a dict per env and step would cost more than the task's own numpy)
+        # values only where its episode ends, not one per env and step
         columns = {k: np.where(blown, 0.0, terms[k]) for k in WALK_TERM_KEYS}
         self.ep_terms += np.stack(list(columns.values()), axis=1)
         columns.update(fell=fallen & ~blown, nonfinite=blown, distance=x_now - self.x0, speed_mps=v)
