@@ -41,8 +41,11 @@ def test_the_policy_walks_the_robot_over_ros(tmp_path: Path) -> None:
     }
     env.pop("ROS_HOSTNAME", None)
     out = subprocess.run(
-        ["roslaunch", "-p", str(port), "biped_ros", "policy.launch", f"bag:={bag}", "duration:=10",
-         "realtime_factor:=0.5"],  # half real time: room for the two nodes on a loaded 2-core machine
+        # half real time: room for the two nodes on a loaded 2-core machine; 60 s for a node to stop after SIGINT
+        # (rospy's signal handler joins its connection threads, 5 s each, before the node's last line: on a loaded
+        # machine more than roslaunch's default 15 s, and the simulator's summary was lost to its SIGKILL)
+        ["roslaunch", "-p", str(port), "--sigint-timeout=60", "biped_ros", "policy.launch", f"bag:={bag}",
+         "duration:=10", "realtime_factor:=0.5"],
         env=env, capture_output=True, text=True, timeout=420, check=False,
     )  # fmt: skip
     log = out.stdout + out.stderr
