@@ -311,12 +311,6 @@ class BipedCommandWalkEnv(RobotEnv):
             start,
         )
 
-    def start_speed(self, gait: SampledGait, k: int) -> float:
-        """The reference's CoM speed at its physics step ``k``, m/s (the waist's speed a walk begun there has)."""
-        x = gait.com_x
-        a, b = max(k - 1, 0), min(k + 1, len(x) - 1)
-        return float((x[b] - x[a]) / ((b - a) * gait.dt))
-
     # ------------------------------------------------------------------ gym API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -343,7 +337,7 @@ class BipedCommandWalkEnv(RobotEnv):
         q0 = np.clip(q0, self.q_lower, self.q_upper)
         self.sim.reset(q0, x=self.gait.waist_x0, pitch=self.gait_base.waist_pitch)
         if j and isinstance(self.sim, Simulator):  # (another engine refuses reference_start at construction)
-            self.sim.set_motion(self.gait.qd[j], self.start_speed(self.gait, j), j * self.sim.dt)
+            self.sim.set_motion(self.gait.qd[j], self.gait.com_speed(j), j * self.sim.dt)
         self.servos.reset()
         self._start_episode()
         self._steps = j // self.frame_skip  # the episode ends when one begun standing would

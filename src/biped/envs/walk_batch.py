@@ -158,7 +158,7 @@ class BatchedCommandWalk(VecEnv):
                 self.push_t0[i, j], self.push_force[i, j] = p.t0, p.force
             start[n] = j = draw.start_step
             if j:
-                speed[n] = env.start_speed(env.gait_for(draw.command), j)
+                speed[n] = env.gait_for(draw.command).com_speed(j)  # the waist's speed there
             q0 = self.Q[lvl, j]
             if env.reset_noise_scale > 0:
                 q0 = q0 + rng.uniform(-env.reset_noise_scale, env.reset_noise_scale, names.N_JOINTS)
