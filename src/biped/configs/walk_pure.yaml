@@ -25,7 +25,7 @@ env:
     observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock]
     reward: {tracking: 3.0, tracking_sigma: 0.1, imitation: 2.0, imitation_sigma: 0.5, alive: 0.5, lateral: 10.0,
              vertical: 2.0, orientation: 2.0, pitch: 1.0, roll: 1.0, yaw: 1.0, vertical_accel: 0.005, control: 0.0,
-             action_rate: 0.02, power: 0.06}
+             action_rate: 0.02, power: 0.09}
     randomization:
       mass_scale: {low: 0.9, high: 1.1}         # x each link's mass and inertia
       motor_strength: {low: 0.85, high: 1.15}   # x each servo's torque
