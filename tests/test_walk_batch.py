@@ -48,25 +48,19 @@ def _kwargs(**task_update: Any) -> dict[str, Any]:
             "reward": {"power": 0.02, "imitation": 2.0},
         },  # targets alone, the clock running, imitating the reference
         {"action": {"mode": "pure", "bound": [0.8, 1.2, 0.8], "timing": 0.0, "ramp": True, "feed_forward": 0.2}},
-        {
-            "action": {"mode": "pure", "bound": [0.8, 1.2, 0.8], "timing": 0.0, "ramp": True},
-            "reference_start": 0.7,
-        },  # most episodes begun mid-walk
     ],
-    ids=["residual", "pure_power_imitation", "pure_ramp", "pure_mid_walk_starts"],
+    ids=["residual", "pure_power_imitation", "pure_ramp"],
 )
 def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str, Any]) -> None:
     base = _kwargs()["task"].model_dump()
-    task = {k: {**base[k], **v} if isinstance(v, dict) else v for k, v in update.items()}
+    task = {k: {**base[k], **v} for k, v in update.items()}
     kwargs, n, seed = _kwargs(**task), 3, 11
     batch = BatchedCommandWalk(kwargs, n, nthread=2)
     singles = [BipedCommandWalkEnv(**kwargs) for _ in range(n)]
     batch.seed(seed)
     obs_b = np.asarray(batch.reset())
-    resets = [env.reset(seed=seed + i) for i, env in enumerate(singles)]
-    obs_s = np.stack([obs for obs, _ in resets])
+    obs_s = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(singles)])
     np.testing.assert_allclose(obs_b, obs_s, atol=1e-6)
-    starts = [info["randomization"]["start_s"] for _, info in resets]  # where each episode began, s
     rng = np.random.default_rng(0)
     done_seen = truncated_seen = pushed = 0
     sums: list[dict[str, float]] = [{} for _ in range(n)]  # each single env's episode sums so far
@@ -102,8 +96,7 @@ def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str,
                 truncated_seen += truncated
                 np.testing.assert_allclose(infos[i]["terminal_observation"], obs, atol=1e-6)
                 assert infos[i]["TimeLimit.truncated"] == truncated
-                obs, reset_info = env.reset()
-                starts.append(reset_info["randomization"]["start_s"])
+                obs, _ = env.reset()
             np.testing.assert_allclose(obs_b[i], obs, atol=1e-6)
             np.testing.assert_array_equal(batch.sim.qpos[i], mj(env).data.qpos)
             np.testing.assert_array_equal(batch.sim.qvel[i], mj(env).data.qvel)
@@ -111,8 +104,6 @@ def test_each_env_of_the_batch_is_the_single_env_with_its_seed(update: dict[str,
     if not update:
         assert truncated_seen >= 1  # and the spline walk under small residuals walked to the end
     assert pushed > 0, (done_seen, truncated_seen)
-    mid = sum(t > 0 for t in starts)
-    assert (mid > 0 and mid < len(starts)) if "reference_start" in update else mid == 0, starts
 
 
 @pytest.mark.parametrize(
@@ -224,22 +215,6 @@ def test_a_batched_run_validates_on_one_batch_of_the_single_envs_episodes() -> N
     for returns in runs:  # in the order the episodes ended
         np.testing.assert_allclose(sorted(returns), sorted(expected), rtol=1e-5)
     assert len(set(np.round(expected, 6))) == 3  # three different episodes
-
-
-def test_validation_walks_start_standing_whatever_training_does() -> None:
-    from biped.rl.train import validation_env
-
-    cfg = load_train_config("configs/walk_pure.yaml")
-    assert cfg.env.task is not None
-    task = cfg.env.task.model_copy(update={"reference_start": 0.5})
-    env_cfg = cfg.env.model_copy(update={"episode_duration": SHORT, "task": task})
-    env = validation_env(cfg.model_copy(update={"eval_episodes": 2, "env": env_cfg}))
-    assert isinstance(env, BatchedCommandWalk)
-    assert env.template.task.reference_start == 0.0 and env_cfg.task is not None
-    assert env_cfg.task.reference_start == 0.5  # the run's own config untouched
-    env.seed(0)
-    env.reset()
-    assert (env.rk == 0).all() and (env.sim.time == 0.0).all()
 
 
 def test_more_validation_episodes_than_a_batch_holds_is_one_line(

@@ -391,43 +391,6 @@ def test_evaluation_task_fixes_the_command_and_one_push() -> None:
         evaluation_task(WalkTaskConfig(), speed=0.7)
 
 
-def test_a_walk_begun_mid_gait_is_the_reference_there_on_its_clock() -> None:
-    """``reference_start``: the episode starts at a control step of the reference's walking phase, in its angles,
-    joint velocities and CoM speed, its time, clock and step count there (so it ends when a walk begun standing
-    would), with the pushes before it dropped; evaluations start standing."""
-    pushes = {"per_episode": 3, "impulse": {"low": 0.05, "high": 0.05}, "duration": 0.1}  # too weak to topple
-    task = nominal_task(reference_start=1.0, randomization={**NO_RANDOMIZATION.model_dump(), "push": pushes})
-    env = make(task)
-    starts = set()
-    for seed in range(6):
-        _, info = env.reset(seed=seed, options={"speed": V0})
-        t = info["randomization"]["start_s"]
-        k = round(t / env.sim.dt)
-        starts.add(k)
-        t0, t1 = env.walking_window
-        assert t0 <= t < t1 and k % env.frame_skip == 0
-        assert env.sim.time == pytest.approx(t) and env.reference_time == pytest.approx(t)
-        np.testing.assert_allclose(env.sim.joint_pos(), env.gait.q[k], atol=1e-12)
-        np.testing.assert_allclose(env.sim.joint_vel(), env.gait.qd[k], atol=1e-12)
-        v_ref = (env.gait.com_x[k + 1] - env.gait.com_x[k - 1]) / (2 * env.sim.dt)
-        assert mj(env).data.qvel[0] == pytest.approx(v_ref)
-        assert all(p >= t for p, _ in info["randomization"]["pushes"])
-        assert info["randomization"]["pushes"] == [(p.t0, p.impulse) for p in env.pusher.pushes]
-        steps, truncated = 0, False
-        while not truncated:
-            _, _, terminated, truncated, _ = env.step(ZERO)  # the zero residual: the spline walk from there
-            assert not terminated
-            steps += 1
-        assert steps == env.max_steps - k // env.frame_skip
-    assert len(starts) > 1
-    ev = BipedCommandWalkEnv(task=evaluation_task(task), episode_duration=SHORT)
-    for seed in range(3):
-        _, info = ev.reset(seed=seed)
-        assert info["randomization"]["start_s"] == 0.0 and ev.sim.time == 0.0
-    with pytest.raises(ConfigError, match="reference_start"):
-        make(task, engine="pybullet")
-
-
 def test_walk_env_id_comes_from_the_task_block() -> None:
     assert env_id_for({"task": WalkTaskConfig()}) == WALK_ENV_ID
     assert env_id_for({"mount": "planar"}) != WALK_ENV_ID

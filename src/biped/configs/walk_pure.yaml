@@ -23,9 +23,9 @@ env:
     # standing pose (hip, knee, ankle); each new target reached along a ramp over the control step, no step for the
     # PID (docs/pure.md "How the targets drive the servos")
     observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock]
-    reward: {tracking: 3.0, tracking_sigma: 0.1, imitation: 2.0, imitation_sigma: 0.5, alive: 0.5, lateral: 10.0,
+    reward: {tracking: 2.0, tracking_sigma: 0.15, imitation: 2.0, imitation_sigma: 0.5, alive: 0.5, lateral: 10.0,
              vertical: 2.0, orientation: 2.0, pitch: 1.0, roll: 1.0, yaw: 1.0, vertical_accel: 0.005, control: 0.0,
-             action_rate: 0.02, power: 0.09}
+             action_rate: 0.02, power: 0.06}
     randomization:
       mass_scale: {low: 0.9, high: 1.1}         # x each link's mass and inertia
       motor_strength: {low: 0.85, high: 1.15}   # x each servo's torque
@@ -34,8 +34,6 @@ env:
       push: {per_episode: 1, impulse: {low: 1.0, high: 2.5}, duration: 0.1}   # N·s on the waist, ± x
     recovery: {trials: 2, after_s: 2.5}          # each push tried twice more from the state before it (2.5-s trials)
     reset_noise: 0.02
-    reference_start: 0.5                         # half the training walks begin mid-gait, in the reference's state
-    # there (reference state initialization; validation and evaluation walks start standing; docs/pure.md)
 hyper:
   learning_rate: 0.0001           # small steps: the first PPO updates must not undo the warm start (docs/pure.md)
   gamma: 0.99

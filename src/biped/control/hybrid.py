@@ -123,15 +123,6 @@ class HybridController:
         self.offset_before = self.offset  # the targets the last action's ramp started from (action.ramp)
         self.prev_action = np.zeros(self.n_actions)
 
-    def start_at(self, k: int) -> None:
-        """Run the reference from its physics step ``k`` (a walk begun mid-gait, after :meth:`reset`): the clock
-        there and, for the pure action, the held targets the reference's pose there (the robot's own)."""
-        self.rk, self.rf = int(k), 0.0
-        if self.action.mode == "pure":
-            q = self.gait.q[min(int(k), len(self.gait.q) - 1)]
-            self.offset = np.minimum(np.maximum(q, self.q_lower), self.q_upper)
-            self.offset_before = self.offset
-
     @property
     def reference_time(self) -> float:
         """Where the reference gait is now, s (the time since reset unless ``action.timing`` paced it)."""

@@ -8,7 +8,6 @@ action, observation and reward (``docs/rl.md``).
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,7 +56,6 @@ class EpisodeDraw:
     incline_deg: float
     latency_steps: int  # physics steps the previous action is held into a control step
     pushes: tuple[Push, ...]
-    start_step: int = 0  # physics step of the reference the episode starts at (task.reference_start; 0: standing)
 
     def report(self, dt: float) -> dict[str, Any]:
         """The draws as ``info["randomization"]`` reports them."""
@@ -70,7 +68,6 @@ class EpisodeDraw:
             "motor_strength": self.motor_strength.tolist(),
             "latency_s": self.latency_steps * dt,
             "pushes": [(p.t0, p.impulse) for p in self.pushes],
-            "start_s": self.start_step * dt,
         }
 
 
@@ -195,8 +192,6 @@ class BipedCommandWalkEnv(RobotEnv):
                 raise ConfigError(
                     f"the {self.engine} engine has no payload or incline randomization (their ranges must be [0, 0])"
                 )
-            if self.task.reference_start > 0:
-                raise ConfigError(f"the {self.engine} engine starts no walk mid-gait (task.reference_start must be 0)")
         self.pusher = PushApplier(self.sim)
         self.obs_names = self.task.observation
         self.n_actions = self.task.action.size
@@ -293,22 +288,8 @@ class BipedCommandWalkEnv(RobotEnv):
         pushes = draw_pushes(
             rng, r.push.per_episode, (t0, t1), (r.push.impulse.low, r.push.impulse.high), r.push.duration
         )
-        start = 0
-        # drawn only with a share (so that a task without it keeps every other draw of a seed as it was)
-        if self.task.reference_start > 0 and rng.random() < self.task.reference_start:
-            first, stop = math.ceil(gait.t_start / self.control_dt), int(gait.t_stop / self.control_dt)
-            start = self.frame_skip * int(rng.integers(first, max(first + 1, stop)))
-            pushes = tuple(p for p in pushes if p.t0 >= start * self.sim.dt)  # the ones before it never happen
         return EpisodeDraw(
-            command,
-            friction,
-            mass,
-            motor,
-            payload,
-            incline,
-            min(self.frame_skip, round(latency / self.sim.dt)),
-            pushes,
-            start,
+            command, friction, mass, motor, payload, incline, min(self.frame_skip, round(latency / self.sim.dt)), pushes
         )
 
     # ------------------------------------------------------------------ gym API
@@ -330,21 +311,15 @@ class BipedCommandWalkEnv(RobotEnv):
         self.pusher.reset(draw.pushes)
         self._randomization = draw.report(self.sim.dt)
         rng = self.np_random
-        j = draw.start_step
-        q0 = self.gait.q[j]
+        q0 = self.gait.q[0]
         if self.reset_noise_scale > 0:
             q0 = q0 + rng.uniform(-self.reset_noise_scale, self.reset_noise_scale, names.N_JOINTS)
         q0 = np.clip(q0, self.q_lower, self.q_upper)
         self.sim.reset(q0, x=self.gait.waist_x0, pitch=self.gait_base.waist_pitch)
-        if j and isinstance(self.sim, Simulator):  # (another engine refuses reference_start at construction)
-            self.sim.set_motion(self.gait.qd[j], self.gait.com_speed(j), j * self.sim.dt)
         self.servos.reset()
         self._start_episode()
-        self._steps = j // self.frame_skip  # the episode ends when one begun standing would
-        self._k = j
+        self._k = 0
         self.controller.reset(self.gait, self.command)
-        if j:
-            self.controller.start_at(j)
         self._q_ref = self.controller.standing_reference
         self._window_x = [None, None]
         obs = self._observation()

@@ -143,9 +143,7 @@ class BatchedCommandWalk(VecEnv):
         env, sim = self.template, self.sim
         ids = list(ids)
         poses, masses, motors = [], [], []
-        start = np.zeros(len(ids), dtype=np.int64)  # the reference's physics step each episode starts at
-        speed = np.zeros(len(ids))
-        for n, i in enumerate(ids):
+        for i in ids:
             rng = self.rngs[i]
             draw = env.draw_episode(rng)
             lvl = self._level_of[draw.command]
@@ -156,10 +154,7 @@ class BatchedCommandWalk(VecEnv):
             self.push_t0[i], self.push_force[i] = np.inf, 0.0
             for j, p in enumerate(draw.pushes):
                 self.push_t0[i, j], self.push_force[i, j] = p.t0, p.force
-            start[n] = j = draw.start_step
-            if j:
-                speed[n] = env.gait_for(draw.command).com_speed(j)  # the waist's speed there
-            q0 = self.Q[lvl, j]
+            q0 = self.Q[lvl, 0]
             if env.reset_noise_scale > 0:
                 q0 = q0 + rng.uniform(-env.reset_noise_scale, env.reset_noise_scale, names.N_JOINTS)
             poses.append(np.clip(q0, self.q_lower, self.q_upper))
@@ -167,18 +162,11 @@ class BatchedCommandWalk(VecEnv):
         sim.set_mass_scale(ids, np.array(masses))
         sim.set_motor_strength(ids, np.array(motors))
         sim.reset(ids, poses, x=self.waist_x0[self.level[ids]], pitch=env.gait_base.waist_pitch)
-        self.rk[ids], self.rf[ids], self.rate[ids] = start, 0.0, 1.0
+        self.rk[ids], self.rf[ids], self.rate[ids] = 0, 0.0, 1.0
         self.offset[ids] = 0.0 if self.ctrl_cfg.mode == "residual" else self._pure(np.zeros((len(ids), 6)))
-        moving = np.flatnonzero(start)
-        if len(moving):  # begun mid-walk (task.reference_start): HybridController.start_at
-            rows, at = np.asarray(ids)[moving], start[moving]
-            lvl = self.level[rows]
-            sim.set_motion(rows, self.QD[lvl, at], speed[moving], at * self.dt)
-            if self.ctrl_cfg.mode == "pure":
-                self.offset[rows] = np.minimum(np.maximum(self.Q[lvl, at], self.q_lower), self.q_upper)
         self.offset_before[ids] = self.offset[ids]
         self.prev_action[ids] = 0.0
-        self.k[ids], self.steps[ids] = start, start // self.frame_skip
+        self.k[ids], self.steps[ids] = 0, 0
         self.x0[ids] = sim.com_pos()[ids, 0]
         self.vz_prev[ids] = sim.com_vel()[ids, 2]
         self.ep_return[ids], self.ep_length[ids], self.ep_terms[ids] = 0.0, 0, 0.0

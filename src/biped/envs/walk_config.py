@@ -212,11 +212,6 @@ class WalkTaskConfig(StrictModel):
     reward: WalkRewardConfig = WalkRewardConfig()
     randomization: RandomizationConfig = RandomizationConfig()
     reset_noise: Annotated[float, Field(ge=0.0, le=0.2)] = 0.02  # rad, joint angles at reset, U(-x, x)
-    #: The share of training episodes that start mid-walk (reference state initialization, as in DeepMimic): at a
-    #: random control step of the reference's walking phase, in its joint angles, joint velocities and CoM speed,
-    #: with the reference's clock and the episode's time (and so its pushes and its end) from there. 0: every
-    #: episode starts standing, as every evaluation and validation episode does.
-    reference_start: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
     recovery: RecoveryConfig | None = None  # None: the walking task itself
 
     @field_validator("observation")
@@ -271,10 +266,10 @@ NO_RANDOMIZATION = RandomizationConfig(
 def evaluation_task(
     task: WalkTaskConfig, speed: float | None = None, push: float | None = None, randomize: bool = False
 ) -> WalkTaskConfig:
-    """The task a policy is evaluated in: the walking task itself (no push-recovery trials, every walk from
-    standing), on the nominal robot (``randomize``: the training randomization of masses, motors, latency and sensor
-    noise), no random pushes but, with ``push``, one push of that impulse (N·s) at a random time of the walking
-    phase, and, with ``speed``, that one command (m/s)."""
+    """The task a policy is evaluated in: the walking task itself (no push-recovery trials), on the nominal robot
+    (``randomize``: the training randomization of masses, motors, latency and sensor noise), no random pushes but,
+    with ``push``, one push of that impulse (N·s) at a random time of the walking phase, and, with ``speed``, that
+    one command (m/s)."""
     data = task.model_dump()
     r = task.randomization if randomize else NO_RANDOMIZATION
     r = r.model_copy(update={"push": PushConfig(per_episode=0)})
@@ -284,7 +279,6 @@ def evaluation_task(
         )
     data["randomization"] = r.model_dump()
     data["recovery"] = None
-    data["reference_start"] = 0.0
     if speed is not None:
         data["command"] = {"low": speed, "high": speed, "levels": 1}
     return validate(WalkTaskConfig, data, "evaluation task")

@@ -41,11 +41,6 @@ class SampledGait:
     def period(self) -> float:
         return self.params.period
 
-    def com_speed(self, k: int) -> float:
-        """The planned CoM's forward speed at sample ``k``, m/s (central difference; one-sided at the ends)."""
-        a, b = max(k - 1, 0), min(k + 1, len(self.com_x) - 1)
-        return float((self.com_x[b] - self.com_x[a]) / ((b - a) * self.dt))
-
     def phase(self, t: float) -> float:
         """Cycle phase in [0, 1) at time ``t``: 0 when the left foot lifts off in the periodic walk (extended
         before the start and after the stop at the same rate, so that the clock never jumps)."""

@@ -157,14 +157,10 @@ def _term_keys(cfg: TrainConfig) -> tuple[str, ...]:
 def validation_env(cfg: TrainConfig) -> VecEnv:
     """The env of the run's fixed validation episodes (``eval_episodes`` of them, the first seeded ``eval_seed``).
     A batched run's are one batch of ``eval_episodes`` envs, stepped together (env ``i`` lives the episode that the
-    single env seeded ``eval_seed + i`` lives); any other run's are one env, its episodes one after the other.
-    Every validation walk starts standing, as the evaluations do (no ``task.reference_start``)."""
-    kwargs = cfg.env.env_kwargs()
-    if cfg.env.task is not None and cfg.env.task.reference_start > 0:
-        kwargs["task"] = cfg.env.task.model_copy(update={"reference_start": 0.0})
+    single env seeded ``eval_seed + i`` lives); any other run's are one env, its episodes one after the other."""
     if cfg.vec_env == "batch":
-        return make_vec_env(kwargs, cfg.eval_episodes, kind="batch")
-    return DummyVecEnv([lambda: make_env(kwargs)])
+        return make_vec_env(cfg.env.env_kwargs(), cfg.eval_episodes, kind="batch")
+    return DummyVecEnv([lambda: make_env(cfg.env.env_kwargs())])
 
 
 def _callbacks(

@@ -251,17 +251,6 @@ class BatchSimulator:
         self.failed[ids] = False
         self.batch.forward(ids)
 
-    def set_motion(self, ids: ArrayLike, joint_vel: ArrayLike, x_vel: ArrayLike, time: ArrayLike) -> None:
-        """:meth:`Simulator.set_motion` for the simulations ``ids`` after their :meth:`reset`: each its row of
-        ``joint_vel`` (``(n, 6)``), ``x_vel`` and ``time``."""
-        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
-        qvel = self.qvel[ids]
-        qvel[:, self.dofadr] = joint_vel
-        qvel[:, 0] = x_vel
-        self.qvel[ids] = qvel
-        self.time[ids] = time
-        self.batch.forward(ids)
-
     def snapshot(self, ids: ArrayLike) -> dict[str, NDArray[np.float64]]:
         """The state of the simulations ``ids`` (:data:`SNAPSHOT_FIELDS`, a row each), for :meth:`restore`."""
         ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))

@@ -340,14 +340,6 @@ class Simulator:
         self.data.qfrc_actuator[:] = 0.0  # no step taken, no motor torque (as the PyBullet engine reads)
         self.forward()
 
-    def set_motion(self, joint_vel: ArrayLike, x_vel: float, time: float) -> None:
-        """After a :meth:`reset`, a robot already on its way: joint velocities (rad/s), the waist's forward velocity
-        (m/s) and the simulation time (s)."""
-        self.data.qvel[self.dofadr] = np.asarray(joint_vel, dtype=float)
-        self.data.qvel[0] = x_vel  # the planar mount's x slide, a free joint's x
-        self.data.time = time
-        self.forward()
-
     def place(self, q_joints: ArrayLike | None = None, x: float = 0.0, pitch: float = 0.0) -> None:
         """The positions of :meth:`reset` (MuJoCo's defaults otherwise, kinematics only): what a batch reset copies."""
         mujoco.mj_resetData(self.model, self.data)
