@@ -36,11 +36,10 @@ def test_a_failing_level_is_drawn_up_to_one_plus_floor_over_floor_times_as_often
     assert w.sum() == pytest.approx(1.0)
 
 
-def test_an_episode_scores_its_tracking_share_and_a_fall_scores_zero() -> None:
+def test_an_episode_scores_its_tracking_share_of_the_steps_it_walked() -> None:
     info: dict[str, Any] = {"episode": {"l": 50}, "episode_terms": {"reward_tracking": 40.0}, "fell": False}
-    assert episode_score(info, tracking_weight=2.0) == pytest.approx(0.4)
-    assert episode_score({**info, "fell": True}, tracking_weight=2.0) == 0.0
-    assert episode_score({**info, "nonfinite": True}, tracking_weight=2.0) == 0.0
+    assert episode_score(info, step_max=2.0) == pytest.approx(0.4)
+    assert episode_score({**info, "fell": True}, step_max=2.0) == pytest.approx(0.4)
 
 
 def test_the_single_env_draws_its_commands_with_the_weights_and_uniformly_without() -> None:
@@ -80,6 +79,10 @@ class _Recorder:
     def get_env(self) -> _Recorder:
         return self
 
+    def get_attr(self, name: str) -> list[float]:
+        assert name == "control_dt"
+        return [0.5]
+
     def record(self, key: str, value: float) -> None:
         self.logged[key] = value
 
@@ -90,7 +93,7 @@ class _Recorder:
 
 def _callback(tmp_path: Path) -> tuple[CommandCurriculumCallback, _Recorder]:
     c = CommandCurriculum(SPEEDS, CommandCurriculumConfig(floor=0.25, smoothing=0.5))
-    cb = CommandCurriculumCallback(c, tracking_weight=1.0, csv_path=tmp_path / "curriculum.csv")
+    cb = CommandCurriculumCallback(c, tracking_weight=2.0, csv_path=tmp_path / "curriculum.csv")
     env = _Recorder()
     cb.model = env  # type: ignore[assignment]
     return cb, env
@@ -103,12 +106,13 @@ def test_the_callback_scores_ended_episodes_and_a_resumed_run_reads_its_scores_b
     assert env.weights == [pytest.approx([1 / 3] * 3)]
     walked = {"command_mps": 0.0, "episode": {"l": 10}, "episode_terms": {"reward_tracking": 10.0}}
     fell = {"command_mps": 0.5, "episode": {"l": 10}, "episode_terms": {"reward_tracking": 9.0}, "fell": True}
+    # scores 9 / (10 steps x 2 weight x 0.5 s): 0.9; smoothed, 1 + 0.5 (0.9 - 1)
     cb.locals = {"dones": np.array([False, False]), "infos": [{}, {}]}
     cb._on_step()
     assert len(env.weights) == 1  # no episode ended: nothing set
     cb.locals = {"dones": np.array([True, True]), "infos": [walked, fell]}
     cb._on_step()
-    assert cb.curriculum.score.tolist() == [1.0, 1.0, 0.5]
+    assert cb.curriculum.score.tolist() == [1.0, 1.0, 0.95]
     assert env.weights[-1] == pytest.approx(list(cb.curriculum.weights()))
     assert env.weights[-1][2] > env.weights[-1][0]
     cb.num_timesteps = 100
@@ -120,7 +124,7 @@ def test_the_callback_scores_ended_episodes_and_a_resumed_run_reads_its_scores_b
     resumed, env2 = _callback(tmp_path)
     resumed.num_timesteps = 150  # the checkpoint lies between the two rows: the first one's scores
     resumed._on_training_start()
-    assert resumed.curriculum.score.tolist() == [1.0, 1.0, 0.5]
+    assert resumed.curriculum.score.tolist() == [1.0, 1.0, 0.95]
     assert env2.weights == [pytest.approx(list(resumed.curriculum.weights()))]
 
 

@@ -211,9 +211,9 @@ class WarmStartConfig(StrictModel):
 class CommandCurriculumConfig(StrictModel):
     """A command curriculum of the walking task (:mod:`biped.rl.curriculum`): each commanded speed's level is drawn
     with a probability proportional to ``floor`` plus how far that level's training walks fall short of the command
-    (one minus their smoothed tracking score, a fall scoring 0); ``smoothing`` is the weight of each new episode in
-    its level's score. A level that walks well is drawn about as often as any other, one that stands or falls up to
-    ``(1 + floor) / floor`` times as often."""
+    (one minus their smoothed tracking score per step walked); ``smoothing`` is the weight of each new episode in
+    its level's score. A level whose walks follow the reference's speed is drawn least, one that stands at a
+    walking command up to ``(1 + floor) / floor`` times as often."""
 
     floor: Annotated[float, Field(gt=0.0, le=10.0)] = 0.2
     smoothing: Annotated[float, Field(gt=0.0, le=1.0)] = 0.02

@@ -2,10 +2,11 @@
 
 A policy trained on six command levels, each a sixth of the episodes, can lose one of them (the fast walk turns
 into standing, docs/pure.md) while the others are walked well; a sixth of the samples is then all it gets to find
-that walk again. Here each level keeps a score, the smoothed mean of its episodes' tracking reward over the
-reward's maximum (1: the reference's speed every step; 0: a fall), and the next episodes' commands are drawn with
-probabilities proportional to ``floor + 1 − score`` (:class:`biped.rl.config.CommandCurriculumConfig`). It changes
-the training envs' draws only (``set_command_weights`` of :class:`biped.envs.command_walk.CommandWalkEnv`, one
+that walk again. Here each level keeps a score, the smoothed mean of its episodes' tracking reward per step over
+the reward's maximum (1: the reference's speed every step walked; about 0: standing at a walking command), and the
+next episodes' commands are drawn with probabilities proportional to ``floor + 1 − score``
+(:class:`biped.rl.config.CommandCurriculumConfig`). It changes the training envs' draws only
+(``set_command_weights`` of :class:`biped.envs.command_walk.BipedCommandWalkEnv`, one
 call for a whole batch): validation and evaluation envs keep drawing every level alike.
 
 The scores start at 1 (every level drawn alike) and change only with the run's own episodes, so the same seed
@@ -52,32 +53,33 @@ class CommandCurriculum:
         return np.asarray(w / w.sum(), dtype=np.float64)
 
 
-def episode_score(info: dict[str, Any], tracking_weight: float) -> float:
-    """An ended training episode's score: its tracking reward per step over the most a step can earn, 0 if it fell
-    or blew up."""
-    if info.get("fell") or info.get("nonfinite"):
-        return 0.0
+def episode_score(info: dict[str, Any], step_max: float) -> float:
+    """An ended training episode's score: its tracking reward per step walked over ``step_max``, the most a step can
+    earn (the tracking weight times the control step: the rewards are rates). A fall ends the steps counted, it
+    scores nothing itself: most training falls are the pushes', which the curriculum is not for."""
     length = int(info["episode"]["l"])
     tracking = float(info.get("episode_terms", {}).get("reward_tracking", 0.0))
-    return tracking / (tracking_weight * max(length, 1))
+    return tracking / (step_max * max(length, 1))
 
 
 class CommandCurriculumCallback(BaseCallback):
     """Scores every ended training episode into a :class:`CommandCurriculum` and sets the training envs' command
-    probabilities after each step that ended one; logs the probabilities to TensorBoard (``curriculum/``) and, at
-    every rollout's end, a row of ``csv_path``."""
+    probabilities after each step that ended one (``tracking_weight``: the task's, per second); logs the
+    probabilities to TensorBoard (``curriculum/``) and, at every rollout's end, a row of ``csv_path``."""
 
     def __init__(self, curriculum: CommandCurriculum, tracking_weight: float, csv_path: Path) -> None:
         super().__init__()
         self.curriculum = curriculum
         self.tracking_weight = tracking_weight
         self.csv_path = csv_path
+        self._step_max = tracking_weight
 
     def _columns(self) -> list[str]:
         levels = [f"{v:g}" for v in self.curriculum.speeds]
         return ["timesteps", *(f"score_{v}" for v in levels), *(f"p_{v}" for v in levels)]
 
     def _on_training_start(self) -> None:
+        self._step_max = self.tracking_weight * float(self.training_env.get_attr("control_dt")[0])
         if self.csv_path.is_file():  # a resumed run: the scores of its last rollout before the checkpoint
             with self.csv_path.open(newline="") as f:
                 rows = [r for r in csv.DictReader(f) if int(r["timesteps"]) <= self.num_timesteps]
@@ -94,7 +96,7 @@ class CommandCurriculumCallback(BaseCallback):
         infos: list[dict[str, Any]] = self.locals["infos"]
         for i in ended:
             info = infos[int(i)]
-            self.curriculum.update(float(info["command_mps"]), episode_score(info, self.tracking_weight))
+            self.curriculum.update(float(info["command_mps"]), episode_score(info, self._step_max))
         if len(ended):
             self._set()
         return True
