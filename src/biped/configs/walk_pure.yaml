@@ -42,8 +42,6 @@ hyper:
   activation: tanh
   ppo: {n_steps: 512, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
         max_grad_norm: 1.0, log_std_init: -3.0, target_kl: 0.02}
-command_curriculum: {floor: 0.2, smoothing: 0.02}   # the commands walked worst drawn more often, up to 6x
-# (biped.rl.curriculum): a level that stands or falls gets its walks back (docs/pure.md)
 warm_start: {steps: 200000, noise: 0.05, epochs: 10, learning_rate: 0.001, batch_size: 512}
 checkpoint_freq: 100000
 keep_buffers: 1

@@ -8,7 +8,6 @@ action, observation and reward (``docs/rl.md``).
 from __future__ import annotations
 
 import copy
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -171,9 +170,6 @@ class BipedCommandWalkEnv(RobotEnv):
         self.gait_base = load_gait() if gait is None else gait if isinstance(gait, GaitParams) else GaitParams(**gait)
         c = self.task.command
         self.speeds = command_levels(c.low, c.high, c.levels, self.gait_base.speed)
-        #: The probability of each of :attr:`speeds` in an episode's draw (None: uniform); a training run's command
-        #: curriculum sets it (:meth:`set_command_weights`), a validation or evaluation env keeps it uniform.
-        self.command_weights: NDArray[np.float64] | None = None
         bound = joint_bounds(self.task.action)
         span = self.q_upper - self.q_lower
         if np.any(bound > span):
@@ -271,28 +267,12 @@ class BipedCommandWalkEnv(RobotEnv):
         return self.controller.observation(Readings(**read))
 
     # ------------------------------------------------------------------ episodes
-    def set_command_weights(self, weights: Sequence[float] | NDArray[np.float64] | None) -> None:
-        """Draw the next episodes' commands with these probabilities, one per level of :attr:`speeds` (None:
-        uniformly again)."""
-        if weights is None:
-            self.command_weights = None
-            return
-        w = np.asarray(weights, dtype=np.float64)
-        if w.shape != (len(self.speeds),) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
-            raise ValueError(f"command weights: {len(self.speeds)} non-negative numbers with a positive sum, got {w}")
-        self.command_weights = w / w.sum()
-
     def draw_episode(self, rng: np.random.Generator, speed: float | None = None) -> EpisodeDraw:
         """This episode's command and randomization, drawn from ``rng`` in a fixed order (the batched task draws
         each of its envs' episodes with this too: the same seed gives the same episode). ``speed`` fixes the
         command."""
         r = self.task.randomization
-        if speed is not None:
-            command = float(speed)
-        elif self.command_weights is None:
-            command = float(self.speeds[int(rng.integers(len(self.speeds)))])
-        else:
-            command = float(self.speeds[int(rng.choice(len(self.speeds), p=self.command_weights))])
+        command = float(self.speeds[int(rng.integers(len(self.speeds)))] if speed is None else speed)
         gait = self.gait_for(command)
         friction = self.friction_range.sample(rng)
         mass = rng.uniform(r.mass_scale.low, r.mass_scale.high, len(self.masses.ids))

@@ -465,16 +465,8 @@ class BatchedCommandWalk(VecEnv):
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         raise ConfigError(f"a batched env has no per-env attribute to set ({attr_name})")
 
-    #: The template's methods that :meth:`env_method` calls: they change how every env draws its next episodes.
-    _TEMPLATE_METHODS = ("set_command_weights",)
-
     def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **kw: Any) -> list[Any]:
-        """Only the template's :attr:`_TEMPLATE_METHODS`, called once for all envs (their episodes are drawn
-        by the template); one result per env asked."""
-        if method_name not in self._TEMPLATE_METHODS:
-            raise ConfigError(f"a batched env has no per-env method to call ({method_name})")
-        result = getattr(self.template, method_name)(*method_args, **kw)
-        return [result for _ in self._get_indices(indices)]
+        raise ConfigError(f"a batched env has no per-env method to call ({method_name})")
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]

@@ -208,17 +208,6 @@ class WarmStartConfig(StrictModel):
     batch_size: Annotated[int, Field(ge=16, le=65_536)] = 512
 
 
-class CommandCurriculumConfig(StrictModel):
-    """A command curriculum of the walking task (:mod:`biped.rl.curriculum`): each commanded speed's level is drawn
-    with a probability proportional to ``floor`` plus how far that level's training walks fall short of the command
-    (one minus their smoothed tracking score per step walked); ``smoothing`` is the weight of each new episode in
-    its level's score. A level whose walks follow the reference's speed is drawn least, one that stands at a
-    walking command up to ``(1 + floor) / floor`` times as often."""
-
-    floor: Annotated[float, Field(gt=0.0, le=10.0)] = 0.2
-    smoothing: Annotated[float, Field(gt=0.0, le=1.0)] = 0.02
-
-
 class TrainConfig(StrictModel):
     """One training run."""
 
@@ -242,7 +231,6 @@ class TrainConfig(StrictModel):
     # a shipped one in biped/models (``walk.zip``). Same algorithm, backend, observation and action spaces.
     init_from: str | None = None
     warm_start: WarmStartConfig | None = None  # PPO on the batched pure walking task: imitate its reference first
-    command_curriculum: CommandCurriculumConfig | None = None  # walking task: draw the commands it fails more often
 
     def pinned(self) -> TrainConfig:
         """This config with the physics a run trains on pinned: the robot of ``configs/robot.yaml`` where it names
@@ -260,14 +248,6 @@ class TrainConfig(StrictModel):
         if self.vec_env == "batch" and self.eval_episodes > MAX_ENVS:
             raise ValueError(
                 f"eval_episodes = {self.eval_episodes}: a batched run validates on one batch, 1 to {MAX_ENVS} episodes"
-            )
-        return self
-
-    @model_validator(mode="after")
-    def _curriculum_needs(self) -> TrainConfig:
-        if self.command_curriculum is not None and (self.env.task is None or self.env.task.command.levels < 2):
-            raise ValueError(
-                "command_curriculum: needs the walking task (env.task) with 2 to 51 command levels (command.levels)"
             )
         return self
 

@@ -181,16 +181,6 @@ def _callbacks(
         ),
         StopFlagCallback(stop),
     ]
-    if cfg.command_curriculum is not None:
-        from biped.envs.command_walk import command_levels
-        from biped.rl.curriculum import CURRICULUM_FILE, CommandCurriculum, CommandCurriculumCallback
-
-        task, gait = cfg.env.task, cfg.env.gait
-        assert task is not None and gait is not None  # the config refuses a curriculum without the walking task
-        c = task.command
-        speeds = command_levels(c.low, c.high, c.levels, gait.speed)
-        curriculum = CommandCurriculum(speeds, cfg.command_curriculum)
-        cbs.append(CommandCurriculumCallback(curriculum, task.reward.tracking, out / CURRICULUM_FILE))
     if progress:
         cbs.append(ProgressBarCallback(cfg.timesteps))
     return cbs + extra
