@@ -175,6 +175,9 @@ class PPOConfig(StrictModel):
     vf_coef: PosFloat = 0.5
     max_grad_norm: PosFloat = 1.0
     log_std_init: Annotated[float, Field(ge=-5.0, le=2.0)] = -1.0  # initial log std of the Gaussian policy
+    # sbx: the learning rate adapts to each minibatch's KL divergence (x1.5 below half of it, /1.5 above twice it,
+    # within 1e-5 to 1e-2: rsl_rl's rule), so hyper.learning_rate is only where it starts; sb3: an update's epochs
+    # stop once the KL passes 1.5 times it
     target_kl: PosFloat | None = None
 
 
