@@ -35,13 +35,14 @@ env:
     recovery: {trials: 2, after_s: 2.5}          # each push tried twice more from the state before it (2.5-s trials)
     reset_noise: 0.02
 hyper:
-  learning_rate: 0.0001           # small steps: the first PPO updates must not undo the warm start (docs/pure.md)
+  learning_rate: 0.0001           # small steps: the first PPO updates must not undo the warm start (docs/pure.md);
+  # with sbx it then adapts to keep each minibatch's KL divergence near ppo.target_kl
   gamma: 0.99
   batch_size: 512                # PPO minibatch
   net_arch: [128, 128]
   activation: tanh
   ppo: {n_steps: 512, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
-        max_grad_norm: 1.0, log_std_init: -3.0, target_kl: 0.02}
+        max_grad_norm: 1.0, log_std_init: -3.0, target_kl: 0.01}
 warm_start: {steps: 200000, noise: 0.05, epochs: 10, learning_rate: 0.001, batch_size: 512}
 checkpoint_freq: 100000
 keep_buffers: 1
