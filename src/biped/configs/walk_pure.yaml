@@ -42,7 +42,7 @@ hyper:
   net_arch: [128, 128]
   activation: tanh
   ppo: {n_steps: 512, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
-        max_grad_norm: 1.0, log_std_init: -3.0, target_kl: 0.01}
+        max_grad_norm: 1.0, log_std_init: -3.0, target_kl: 0.02}
 warm_start: {steps: 200000, noise: 0.05, epochs: 10, learning_rate: 0.001, batch_size: 512}
 checkpoint_freq: 100000
 keep_buffers: 1
