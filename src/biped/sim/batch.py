@@ -210,32 +210,28 @@ class BatchSimulator:
     def step_each(
         self, q_refs: NDArray[np.float64], qd_refs: NDArray[np.float64], push_x: NDArray[np.float64] | None = None
     ) -> None:
-        """One physics step per reference, ``(N, n, 6)`` each, then positions, velocities and their sensors of the
-        new state: the physics of ``n`` :meth:`command` and :meth:`step` pairs, bit for bit. The first ``n - 1``
-        substeps are one ``Batch.rollout`` (which sets the controls before each), the last one a :meth:`step`, whose
-        position and velocity stages the batch computes on its threads and the next step continues from (a
-        ``Batch.forward`` after the rollout would compute them again on one). ``push_x`` (``(N, n)``, N): a
-        horizontal force on the waist during each substep."""
+        """One physics step per reference, ``(N, n, 6)`` each, in one call (``Batch.rollout`` sets the controls
+        before each substep), then positions, velocities and their sensors of the new state: the physics of ``n``
+        :meth:`command` and :meth:`step` pairs, bit for bit. ``push_x`` (``(N, n)``, N): a horizontal force on the
+        waist during each substep."""
         n = q_refs.shape[1]
-        if n > 1:
-            if self._control is None or self._control.shape[1] != n - 1:
-                self._control = np.zeros((self.nsim, n - 1, self._ncontrol))
-                self._records = None
-            c = self._control
-            c[:, :, self._pos], c[:, :, self._vel], c[:, :, self._ff] = q_refs[:, :-1], qd_refs[:, :-1], 0.0
-            c[:, :, self.model.nu :] = 0.0
-            if push_x is not None:
-                c[:, :, self.model.nu + 6 * self.waist_id] = push_x[:, :-1]
-            try:
-                self._records = self.batch.rollout(
-                    n - 1, c, control_spec=_PUSH_CONTROL, record=(mujoco.mjtState.mjSTATE_TIME,), out=self._records
-                )
-            except mujoco.batch.SimulationError as err:
-                self.failed[err.ids] = True
-                self._records = None
-        self.command(q_refs[:, -1], qd_refs[:, -1])
+        if self._control is None or self._control.shape[1] != n:
+            self._control = np.zeros((self.nsim, n, self._ncontrol))
+            self._records = None
+        c = self._control
+        c[:, :, self._pos], c[:, :, self._vel], c[:, :, self._ff] = q_refs, qd_refs, 0.0
+        c[:, :, self.model.nu :] = 0.0
+        if push_x is not None:
+            c[:, :, self.model.nu + 6 * self.waist_id] = push_x
+        try:
+            self._records = self.batch.rollout(
+                n, c, control_spec=_PUSH_CONTROL, record=(mujoco.mjtState.mjSTATE_TIME,), out=self._records
+            )
+        except mujoco.batch.SimulationError as err:
+            self.failed[err.ids] = True
+            self._records = None
         self.xfrc_applied[:, self.waist_id, 0] = 0.0 if push_x is None else push_x[:, -1]
-        self.step()
+        self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
 
     # ------------------------------------------------------------------ resets and randomization
     def reset(self, ids: ArrayLike, q_joints: ArrayLike, x: ArrayLike = 0.0, pitch: float = 0.0) -> None:
