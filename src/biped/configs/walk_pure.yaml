@@ -23,7 +23,7 @@ env:
     # standing pose (hip, knee, ankle); each new target reached along a ramp over the control step, no step for the
     # PID (docs/pure.md "How the targets drive the servos")
     observation: [joint_pos, joint_vel, imu_quat, imu_gyro, imu_accel, foot_touch, prev_action, command, clock]
-    reward: {tracking: 2.0, tracking_sigma: 0.15, imitation: 2.0, imitation_sigma: 0.5, alive: 0.5, lateral: 10.0,
+    reward: {tracking: 3.0, tracking_sigma: 0.15, imitation: 2.0, imitation_sigma: 0.5, alive: 0.5, lateral: 10.0,
              vertical: 2.0, orientation: 2.0, pitch: 1.0, roll: 1.0, yaw: 1.0, vertical_accel: 0.005, control: 0.0,
              action_rate: 0.02, power: 0.06}
     randomization:
@@ -42,7 +42,7 @@ hyper:
   net_arch: [128, 128]
   activation: tanh
   ppo: {n_steps: 512, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5,
-        max_grad_norm: 1.0, log_std_init: -3.0, target_kl: 0.02}
+        max_grad_norm: 1.0, log_std_init: -3.0, target_kl: 0.01}
 warm_start: {steps: 200000, noise: 0.05, epochs: 10, learning_rate: 0.001, batch_size: 512}
 checkpoint_freq: 100000
 keep_buffers: 1
