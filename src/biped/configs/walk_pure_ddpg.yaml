@@ -9,9 +9,9 @@ timesteps: 1000000
 warm_start: null               # PPO's (docs/pure.md): the paper's DDPG learns from scratch
 env:
   task:
-    command: {levels: 11}        # the command levels, fast gait and tracking width its figures in docs/pure.md
-    fast_gait: {stride_ratio: 0.9375}     # were measured with
-    reward: {tracking_sigma: 0.1}
+    command: {levels: 11}        # the command levels, fast gait and tracking weight and width its figures in
+    fast_gait: {stride_ratio: 0.9375}     # docs/pure.md were measured with
+    reward: {tracking: 2.0, tracking_sigma: 0.1}
 hyper:
   learning_rate: 0.001
   gamma: 0.99
