@@ -23,6 +23,7 @@ from biped.rl.train import RunDirError, best_model_in, resume, train
 from biped.robot.config import load_robot
 
 TINY = {
+    "n_envs": 1,  # the step counts below are one env's (ddpg_paper.yaml trains on eight)
     "timesteps": 300,
     "hyper": {"learning_starts": 100, "buffer_size": 2000, "net_arch": [32, 32]},
     "checkpoint_freq": 100,

@@ -1,12 +1,13 @@
 # The paper's DDPG (§IV-B1): actor and critic MLPs 256-128 ReLU, lr 1e-3 for both, gamma 0.99, replay buffer
 # 100,000, batch 64, tau 0.001, Ornstein-Uhlenbeck exploration, 1M timesteps, friction U(0.5, 1.0),
 # reward eq. (4) with Table III's weights. Not in the paper (our choices): OU sigma/theta, learning_starts,
-# one gradient step per env step, checkpoint and evaluation cadence.
+# eight envs with one gradient step per transition (eight after each step of the eight: the paper's update-to-data
+# ratio at 2.4-2.7 times the env steps/s of one env, docs/speed.md), checkpoint and evaluation cadence.
 # backend: sbx (JAX) trains the same DDPG with these same hyperparameters (critic lr included) about twice as fast
 # on CPU as sb3 (PyTorch, benchmarks/bench_train.py); `biped train --backend sb3` gives the PyTorch one.
 algo: ddpg
 backend: sbx
-n_envs: 1
+n_envs: 8
 timesteps: 1000000
 seed: 0
 env:
