@@ -132,9 +132,10 @@ def test_a_config_states_only_what_it_changes_from_its_base(tmp_path: Path) -> N
     assert ddpg.algo == "ddpg" and ddpg.warm_start is None and ddpg.hyper.net_arch == [256, 128]
     dt, pt = ddpg.env.task, pure.env.task
     assert dt is not None and pt is not None and dt.command.levels == 11 and dt.reward.tracking_sigma == 0.1
+    assert dt.reward.tracking == 2.0 != pt.reward.tracking
     assert dt.fast_gait.stride_ratio == 0.9375 and dt.fast_gait.speed == pt.fast_gait.speed
-    assert ddpg.env.model_copy(update={"task": pt}) == pure.env  # the same env and task but for these three
-    reward = dt.reward.model_copy(update={"tracking_sigma": pt.reward.tracking_sigma})
+    assert ddpg.env.model_copy(update={"task": pt}) == pure.env  # the same env and task but for these four
+    reward = dt.reward.model_copy(update={"tracking": pt.reward.tracking, "tracking_sigma": pt.reward.tracking_sigma})
     assert dt.model_copy(update={"command": pt.command, "reward": reward, "fast_gait": pt.fast_gait}) == pt
     assert ddpg.eval_episodes == pure.eval_episodes
 

@@ -6,9 +6,8 @@ within 10 % of the command (0.03 m/s at 0), and 105 of 200 fresh 2-N·s pushes s
 one episode at each speed and the first eight of those pushes, with the bounds set before they were run: no fall
 and the speed bound at each speed, at least 2 of the 8 pushes survived (52.5 % gives 4.2 on average; 1 or fewer has
 a chance of about 3 %, and the seeds are fixed, so the test gives the same answer every run). The pure policy
-(docs/pure.md: 135 of 200 pushes, and 0.036 m/s when told to stand, over the 0.03 target): one episode at each
-speed, no fall, the same speed bounds but 0.05 m/s at 0, and at least 3 of the 8 pushes (67.5 % gives 5.4 on
-average; 2 or fewer has a chance of about 2 %)."""
+(docs/pure.md: the same nominal figures, 114 of 200 pushes): the same speed bounds and at least 2 of the 8 pushes
+(57 % gives 4.6 on average; 1 or fewer has a chance of about 1.4 %)."""
 
 from __future__ import annotations
 
@@ -31,8 +30,8 @@ PUSH_SEED = 5_000_000  # the docs' fresh push seeds
     ("model", "speed", "tolerance"),
     [
         pytest.param(model, speed, tolerance, id=f"{name}-{speed:g}")
-        for name, model, stand in (("hybrid", WALK, 0.03), ("pure", WALK_PURE, 0.05))  # pure: its documented
-        for speed, tolerance in ((0.2308, 0.1 * 0.2308), (0.5, 0.05), (0.0, stand))  # drift, 0.036 m/s, misses 0.03
+        for name, model in (("hybrid", WALK), ("pure", WALK_PURE))
+        for speed, tolerance in ((0.2308, 0.1 * 0.2308), (0.5, 0.05), (0.0, 0.03))
     ],
 )
 def test_the_shipped_policy_walks_at_its_commands(model: Path, speed: float, tolerance: float) -> None:
@@ -41,7 +40,7 @@ def test_the_shipped_policy_walks_at_its_commands(model: Path, speed: float, tol
     assert summary["gait"]["walking_speed_mps"] == pytest.approx(speed, abs=tolerance)
 
 
-@pytest.mark.parametrize(("model", "at_least"), [(WALK, 2), (WALK_PURE, 3)], ids=["hybrid", "pure"])
+@pytest.mark.parametrize(("model", "at_least"), [(WALK, 2), (WALK_PURE, 2)], ids=["hybrid", "pure"])
 def test_the_shipped_policy_survives_the_documented_share_of_pushes(model: Path, at_least: int) -> None:
     summary, episodes, _ = evaluate(model, episodes=8, seed=PUSH_SEED, film_first=False, speed=0.2308, push=2.0)
     assert all(len(e.metrics["pushes"]) == 1 and abs(e.metrics["pushes"][0][1]) == 2.0 for e in episodes)
