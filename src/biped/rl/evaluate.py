@@ -169,23 +169,6 @@ def summarize(episodes: list[Episode], control_dt: float) -> dict[str, Any]:
     }
 
 
-def read_episodes(paths: str) -> list[dict[str, Any]]:
-    """The ``per_episode`` records of one ``biped eval`` metrics file, or of several joined by commas (an evaluation
-    run in parts), in order; :class:`ConfigError` naming the file for one that is missing or not a metrics file."""
-    import json
-
-    out: list[dict[str, Any]] = []
-    for path in paths.split(","):
-        if not Path(path).is_file():
-            raise ConfigError(f"{path}: no such metrics file (biped eval --out DIR writes DIR/metrics.json)")
-        try:
-            episodes = json.loads(Path(path).read_text())["per_episode"]
-        except (json.JSONDecodeError, KeyError, TypeError) as err:
-            raise ConfigError(f"{path}: not a biped eval metrics file ({err})") from None
-        out += episodes
-    return out
-
-
 def evaluate(
     model_path: str | Path,
     episodes: int = 5,

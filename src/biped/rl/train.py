@@ -118,15 +118,6 @@ class _RunLog:
         )
         self.write()
 
-    @property
-    def wall_before(self) -> float:
-        """Wall time of the run's earlier sessions (each from its command's start), s."""
-        return float(sum(x.get("wall_s", 0.0) for x in self.data["sessions"][:-1]))
-
-    def wall_total(self) -> float:
-        """Wall time of the run so far, this session included, s."""
-        return self.wall_before + time.time() - self.t0
-
     def update(self, timesteps: int, status: str | None = None) -> None:
         s = self.data["sessions"][-1]
         s["wall_s"] = round(time.time() - self.t0, 1)

@@ -98,11 +98,6 @@ class SimCore:
             self.accepted += 1
             return valid
 
-    def hold(self) -> None:
-        """Stop any trajectory and hold the measured joint angles."""
-        with self._lock:
-            self._hold()
-
     def _hold(self) -> None:
         self.reference = Hold(self.sim.joint_pos())
 

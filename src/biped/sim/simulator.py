@@ -161,9 +161,6 @@ class Simulator:
     def joint_vel(self) -> NDArray[np.float64]:
         return self._qvel[self.dofadr].copy()
 
-    def joint_acc(self) -> NDArray[np.float64]:
-        return self._qacc[self.dofadr].copy()
-
     def joint_torque(self) -> NDArray[np.float64]:
         """Motor torque on each joint in the last step (drive plus back-EMF, after the current limit), N·m."""
         return self.data.qfrc_actuator[self.dofadr].copy()
