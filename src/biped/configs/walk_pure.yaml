@@ -32,7 +32,7 @@ env:
       latency: {low: 0.0, high: 0.02}           # s, up to one control step
       noise: {joint_pos: 0.005, joint_vel: 0.1, imu_quat: 0.01, imu_gyro: 0.05, imu_accel: 0.3}
       push: {per_episode: 1, impulse: {low: 1.5, high: 2.5}, duration: 0.1}   # N·s on the waist, ± x
-    recovery: {trials: 4, after_s: 2.5}          # each push tried four more times from the state before it (2.5-s trials)
+    recovery: {trials: 2, after_s: 2.5}          # each push tried twice more from the state before it (2.5-s trials)
     reset_noise: 0.02
 hyper:
   learning_rate: 0.0001           # small steps: the first PPO updates must not undo the warm start (docs/pure.md);
