@@ -8,7 +8,8 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -89,6 +90,24 @@ def test_interval_estimates_cover_the_runs() -> None:
     assert f.iqm_low <= f.iqm <= f.iqm_high and f.fall_mean == pytest.approx(0.2)
 
 
+@contextmanager
+def _sweep_process(args: list[str]) -> Iterator[subprocess.Popen[str]]:
+    """``biped sweep ARGS`` in the background; stopped on the way out if a failed assertion left it running (SIGTERM,
+    the way a background sweep is stopped, so that its Ray workers go with it; then SIGKILL)."""
+    exe = Path(sys.executable).with_name("biped")
+    proc = subprocess.Popen([str(exe), *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.communicate(timeout=60)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.communicate()
+
+
 def _wait_for(cond: Callable[[], bool], timeout: float, what: str) -> None:
     t0 = time.time()
     while not cond():
@@ -107,22 +126,16 @@ def test_a_sweep_survives_a_killed_worker_and_runs_each_trial_once(tmp_path: Pat
     )
     out = tmp_path / "sweep"
     argv = ["sweep", str(cfg), "--seeds", "0", "--grid", "hyper.learning_rate=0.001,0.0003", "--out", str(out)]
-    exe = Path(sys.executable).with_name("biped")
-    proc = subprocess.Popen(
-        [str(exe), *argv, "--retries", "0", "--no-progress"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
     victim = out / "learning_rate=0.001_seed=0"
 
     def checkpointed() -> bool:  # the last thing a checkpoint writes: run.json's record of it
         run = victim / "run.json"
         return run.is_file() and json.loads(run.read_text())["sessions"][-1].get("end_timesteps", 0) >= 200
 
-    _wait_for(checkpointed, 240, "the first checkpoint")
-    os.kill(json.loads((victim / "run.json").read_text())["sessions"][-1]["pid"], signal.SIGKILL)  # its Ray worker
-    text, _ = proc.communicate(timeout=300)
+    with _sweep_process([*argv, "--retries", "0", "--no-progress"]) as proc:
+        _wait_for(checkpointed, 240, "the first checkpoint")
+        os.kill(json.loads((victim / "run.json").read_text())["sessions"][-1]["pid"], signal.SIGKILL)  # its worker
+        text, _ = proc.communicate(timeout=300)
     assert proc.returncode == 1, text
     assert f"failed: {victim.name}:" in text and "1 of 2 trials finished (0 before), 1 failed" in text
     assert json.loads((out / "sweep.json").read_text())["trials"][victim.name]["state"] == "failed"
@@ -158,19 +171,13 @@ def test_sigterm_to_a_sweep_checkpoints_every_running_trial(tmp_path: Path) -> N
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text(TINY.replace("timesteps: 200", "timesteps: 1000000"))
     out = tmp_path / "sweep"
-    exe = Path(sys.executable).with_name("biped")
-    proc = subprocess.Popen(
-        [str(exe), "sweep", str(cfg), "--seeds", "0-1", "--out", str(out), "--no-progress"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
     runs = [out / "seed=0", out / "seed=1"]
-    # each trial has a whole checkpoint (any: the older buffers are deleted as new ones come, so a fixed step's
-    # buffer may be gone from one trial before the other reaches it)
-    _wait_for(lambda: all(list_checkpoints(r / "checkpoints") for r in runs), 240, "checkpoints")
-    proc.send_signal(signal.SIGTERM)
-    text, _ = proc.communicate(timeout=120)
+    with _sweep_process(["sweep", str(cfg), "--seeds", "0-1", "--out", str(out), "--no-progress"]) as proc:
+        # each trial has a whole checkpoint (any: the older buffers are deleted as new ones come, so a fixed step's
+        # buffer may be gone from one trial before the other reaches it)
+        _wait_for(lambda: all(list_checkpoints(r / "checkpoints") for r in runs), 240, "checkpoints")
+        proc.send_signal(signal.SIGTERM)
+        text, _ = proc.communicate(timeout=120)
     assert proc.returncode == 130, text
     assert "stopping 2 trials (each saves a checkpoint)" in text
     states = json.loads((out / "sweep.json").read_text())["trials"]
