@@ -31,7 +31,7 @@ env:
       motor_strength: {low: 0.85, high: 1.15}   # x each servo's torque
       latency: {low: 0.0, high: 0.02}           # s, up to one control step
       noise: {joint_pos: 0.005, joint_vel: 0.1, imu_quat: 0.01, imu_gyro: 0.05, imu_accel: 0.3}
-      push: {per_episode: 1, impulse: {low: 1.25, high: 2.5}, duration: 0.1}   # N·s on the waist, ± x
+      push: {per_episode: 1, impulse: {low: 1.0, high: 2.5}, duration: 0.1}   # N·s on the waist, ± x
     recovery: {trials: 2, after_s: 2.5}          # each push tried twice more from the state before it (2.5-s trials)
     reset_noise: 0.02
 hyper:
