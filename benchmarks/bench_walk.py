@@ -2,13 +2,15 @@
 then each run's best model evaluated against the targets of docs/RESULTS.md ("The shipped walking policy").
 
     .venv/bin/python benchmarks/bench_walk.py [--seeds 0 1 2] [--config configs/walk.yaml] [--runs runs]
-        [--episodes 50] [--push-episodes 200] [--jobs 1] [--leg-scale S] [--out docs/data/walk_training.json]
+        [--episodes 50] [--push-episodes 200] [--jobs 1] [--leg-scale S] [--eval-seed 2000000]
+        [--push-seed 5000000] [--out docs/data/walk_training.json]
 
 A seed whose run folder (``RUNS/walk_s<seed>``, or ``--prefix``) already holds a finished run is not trained again
 (delete the folder to retrain). Training runs alone, one seed after the other, in a child process: the wall time is
 the run's own (``run.json``). Each run is evaluated on its robot, unrandomized, with friction U(0.5, 1.0) at the
-commands 0.23, 0.5 and 0 m/s (``--episodes`` each, seeds from ``biped eval``'s 2,000,000) and at 0.23 m/s with one
-2-N·s push (``--push-episodes``, seeds from 5,000,000); the spline walk alone (the zero residual) at 0.23 m/s gives
+commands 0.23, 0.5 and 0 m/s (``--episodes`` each, seeds from ``biped eval``'s 2,000,000, or ``--eval-seed``) and at
+0.23 m/s with one 2-N·s push (``--push-episodes``, seeds from 5,000,000, or ``--push-seed``: other fresh seeds, to
+confirm a recipe chosen on the default ones); the spline walk alone (the zero residual) at 0.23 m/s gives
 the cost of transport to compare with. ``--leg-scale S`` trains and evaluates on another robot, ``configs/robot.yaml``
 with thighs and shanks S times as long (written to ``RUNS/legs_S.yaml``, run folders ``RUNS/walk_legsS_s<seed>``),
 and evaluates its zero residual at 0.5 and 0 m/s too. The model evaluated is the run's best on its own evaluation
@@ -39,6 +41,7 @@ PUSH_NS = 2.0
 DEFAULT_PREFIX = "walk_s"
 LEG_SCALE = (0.7, 1.3)  # --leg-scale: thighs and shanks this many times configs/robot.yaml's
 PUSH_SEED = 5_000_000  # fresh push seeds: neither training (its own generators) nor selection (1,000,000 on) uses them
+FRESH_SEEDS = (2_000_000, 2**31 - 10_000)  # --eval-seed, --push-seed: above the validation's 1,000,000 on
 
 
 def train(config: Path, seed: int, out: Path, robot: Path | None = None) -> float | None:
@@ -60,16 +63,17 @@ def train(config: Path, seed: int, out: Path, robot: Path | None = None) -> floa
 
 
 def evaluate_set(
-    model: Path, speed: float, push: float | None, episodes: int, spline: bool
+    model: Path, speed: float, push: float | None, episodes: int, spline: bool, seed: int
 ) -> tuple[dict[str, Any], float]:
-    """One evaluation set of :func:`evaluate_run` (its own process with ``--jobs``): the row and its wall time, s."""
-    from biped.rl.evaluate import EVAL_SEED, evaluate
+    """One evaluation set of :func:`evaluate_run` (its own process with ``--jobs``), episode i from ``seed`` + i: the
+    row and its wall time, s."""
+    from biped.rl.evaluate import evaluate
 
     t0 = time.time()
     summary, _, _ = evaluate(
         model,
         episodes=episodes,
-        seed=PUSH_SEED if push is not None else EVAL_SEED,
+        seed=seed,
         film_first=False,
         speed=speed,
         push=push,
@@ -90,11 +94,18 @@ def evaluate_set(
 
 
 def evaluate_run(
-    out: Path, episodes: int, push_episodes: int, jobs: int = 1, spline_speeds: tuple[float, ...] = ()
+    out: Path,
+    episodes: int,
+    push_episodes: int,
+    jobs: int = 1,
+    spline_speeds: tuple[float, ...] = (),
+    seeds: tuple[int, int] | None = None,
 ) -> dict[str, Any]:
     """The run's best model on the five sets, ``jobs`` of them at a time (each in its own process), on the robot it
-    was trained on; ``spline_speeds``: the zero residual at these commands too (sets ``spline_<v>``)."""
+    was trained on; ``spline_speeds``: the zero residual at these commands too (sets ``spline_<v>``); ``seeds``: the
+    first seed of the nominal sets and of the push set (None: ``biped eval``'s and :data:`PUSH_SEED`)."""
     from biped.rl.compare import env_kwargs_task
+    from biped.rl.evaluate import EVAL_SEED
     from biped.rl.train import best_model_in
 
     model = best_model_in(out)
@@ -103,13 +114,14 @@ def evaluate_run(
     # the spline walk under the same conditions: the model's own zero residual, or, for a pure policy (no spline
     # under it), the shipped hybrid policy's
     spline_model = model if env_kwargs_task(model).action.mode == "residual" else MODELS_DIR / "walk.zip"
+    nominal, pushed = (EVAL_SEED, PUSH_SEED) if seeds is None else seeds
     sets = {  # the biggest first, so that two jobs share the work evenly
-        "push_2": (model, v0, PUSH_NS, push_episodes, False),
-        "speed_0.23": (model, v0, None, episodes, False),
-        "speed_0.5": (model, 0.5, None, episodes, False),
-        "speed_0": (model, 0.0, None, episodes, False),
-        "spline_0.23": (spline_model, v0, None, episodes, True),
-        **{f"spline_{v:g}": (spline_model, v, None, episodes, True) for v in spline_speeds},
+        "push_2": (model, v0, PUSH_NS, push_episodes, False, pushed),
+        "speed_0.23": (model, v0, None, episodes, False, nominal),
+        "speed_0.5": (model, 0.5, None, episodes, False, nominal),
+        "speed_0": (model, 0.0, None, episodes, False, nominal),
+        "spline_0.23": (spline_model, v0, None, episodes, True, nominal),
+        **{f"spline_{v:g}": (spline_model, v, None, episodes, True, nominal) for v in spline_speeds},
     }
     with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
         futures = {name: pool.submit(evaluate_set, *args) for name, args in sets.items()}
@@ -121,6 +133,8 @@ def evaluate_run(
 
 
 def main() -> None:
+    from biped.rl.evaluate import EVAL_SEED
+
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--config", type=Path, default=ROOT / "configs" / "walk.yaml")
@@ -135,11 +149,21 @@ def main() -> None:
         help=f"thighs and shanks this many times configs/robot.yaml's ({LEG_SCALE[0]} to {LEG_SCALE[1]}); "
         "the zero residual is then also evaluated at 0.5 and 0 m/s",
     )
+    parser.add_argument("--eval-seed", type=int, default=EVAL_SEED, help="first seed of the nominal sets")
+    parser.add_argument("--push-seed", type=int, default=PUSH_SEED, help="first seed of the push set")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "walk_training.json")
     args = parser.parse_args()
     if not 1 <= args.jobs <= 5:
         print(f"bench_walk.py: error: --jobs = {args.jobs}: 1 to 5 (the evaluation sets)", file=sys.stderr)
         sys.exit(2)
+    for flag, value in (("--eval-seed", args.eval_seed), ("--push-seed", args.push_seed)):
+        if not FRESH_SEEDS[0] <= value <= FRESH_SEEDS[1]:
+            print(
+                f"bench_walk.py: error: {flag} = {value}: {FRESH_SEEDS[0]:,} to {FRESH_SEEDS[1]:,} (below are the "
+                "validation's seeds)",
+                file=sys.stderr,
+            )
+            sys.exit(2)
     robot, prefix = None, args.prefix
     spline_speeds: tuple[float, ...] = ()
     if args.leg_scale is not None:
@@ -164,9 +188,16 @@ def main() -> None:
             "command_wall_s": command_s,
             "timesteps": run.get("timesteps"),
         }
-        row.update(evaluate_run(out, args.episodes, args.push_episodes, args.jobs, spline_speeds))
+        seeds = (args.eval_seed, args.push_seed)
+        row.update(evaluate_run(out, args.episodes, args.push_episodes, args.jobs, spline_speeds, seeds))
         rows.append(row)
-        head = {"machine": _machine(), "config": str(args.config), "robot": None if robot is None else str(robot)}
+        head = {
+            "machine": _machine(),
+            "config": str(args.config),
+            "robot": None if robot is None else str(robot),
+            "eval_seed": args.eval_seed,
+            "push_seed": args.push_seed,
+        }
         write_json(args.out, {**head, "leg_scale": args.leg_scale, "runs": rows})
     print(
         "| seed | steps | wall, min | falls (0.23, 0.5, 0) | speed 0.23 | stride 0.23 | speed 0.5 | speed 0 "
