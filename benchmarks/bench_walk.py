@@ -99,13 +99,13 @@ def evaluate_run(
     push_episodes: int,
     jobs: int = 1,
     spline_speeds: tuple[float, ...] = (),
-    seeds: tuple[int, int] | None = None,
+    *,
+    seeds: tuple[int, int],
 ) -> dict[str, Any]:
     """The run's best model on the five sets, ``jobs`` of them at a time (each in its own process), on the robot it
     was trained on; ``spline_speeds``: the zero residual at these commands too (sets ``spline_<v>``); ``seeds``: the
-    first seed of the nominal sets and of the push set (None: ``biped eval``'s and :data:`PUSH_SEED`)."""
+    first seed of the nominal sets and of the push set."""
     from biped.rl.compare import env_kwargs_task
-    from biped.rl.evaluate import EVAL_SEED
     from biped.rl.train import best_model_in
 
     model = best_model_in(out)
@@ -114,7 +114,7 @@ def evaluate_run(
     # the spline walk under the same conditions: the model's own zero residual, or, for a pure policy (no spline
     # under it), the shipped hybrid policy's
     spline_model = model if env_kwargs_task(model).action.mode == "residual" else MODELS_DIR / "walk.zip"
-    nominal, pushed = (EVAL_SEED, PUSH_SEED) if seeds is None else seeds
+    nominal, pushed = seeds
     sets = {  # the biggest first, so that two jobs share the work evenly
         "push_2": (model, v0, PUSH_NS, push_episodes, False, pushed),
         "speed_0.23": (model, v0, None, episodes, False, nominal),
@@ -189,7 +189,7 @@ def main() -> None:
             "timesteps": run.get("timesteps"),
         }
         seeds = (args.eval_seed, args.push_seed)
-        row.update(evaluate_run(out, args.episodes, args.push_episodes, args.jobs, spline_speeds, seeds))
+        row.update(evaluate_run(out, args.episodes, args.push_episodes, args.jobs, spline_speeds, seeds=seeds))
         rows.append(row)
         head = {
             "machine": _machine(),
